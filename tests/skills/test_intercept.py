@@ -68,6 +68,30 @@ def test_lab_blur_config_and_validation():
         InterceptSkillConfig(first_vz="guess")
     with pytest.raises(ValueError, match="InterceptSkillConfig.rendezvous: expected 'reaction' or 'earliest'"):
         InterceptSkillConfig(rendezvous="later")
+    with pytest.raises(ValueError, match="InterceptSkillConfig.second_frame_velocity: expected 'frames' or 'blur', got 'mean'"):
+        InterceptSkillConfig(second_frame_velocity="mean")
+
+
+@pytest.mark.parametrize("skill_cls", ["BlurInterceptor", "TwoFrameInterceptor"])
+def test_two_frame_velocity_is_the_velocity_at_the_second_frame(skill_cls):
+    """Two positions of a ballistic path give its mean velocity over the interval; the skills
+    return the velocity at the second instant (mean + g T / 2), exact under gravity alone."""
+    from types import SimpleNamespace
+
+    import vismanip.skills.intercept as mod
+
+    sk = getattr(mod, skill_cls)()
+    sk.gravity = np.array([0.0, 0.0, -9.81])
+    p0, v0 = np.array([0.2, -0.4, 0.3]), np.array([1.5, 3.0, 2.0])
+    t1, t2 = 0.1, 0.1 + 1 / 30
+
+    def at(t):
+        return SimpleNamespace(t_s=t, p_world=p0 + v0 * t + 0.5 * sk.gravity * t**2)
+
+    v = sk._two_frame_velocity(at(t1), at(t2))
+    np.testing.assert_allclose(v, v0 + sk.gravity * t2, atol=1e-12)
+    mean = (at(t2).p_world - at(t1).p_world) / (t2 - t1)
+    assert abs(mean[2] - (v0 + sk.gravity * t2)[2]) == pytest.approx(9.81 / 60, rel=1e-9)  # what the plain mean misses
 
 
 @pytest.mark.sim

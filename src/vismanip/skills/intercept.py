@@ -29,9 +29,12 @@ Timeline:
   eqs. 31-44) gives the joint targets, and the arm starts at once along sigmoid joint
   trajectories through the saturation blocks (Ch. III, Figs. 28-29:
   :func:`~vismanip.planning.interception.plan_interception`). When the second depth frame
-  arrives, ``v_z = (z_2 - z_1) / T`` (eq. 23) completes the velocity, the prediction for the
-  same instant is recomputed from the second position and the motion is re-planned from the
-  arm's current reference state ("the motion of the manipulator is modified", Ch. II).
+  arrives, the prediction is recomputed from the second position and the motion is re-planned
+  from the arm's current reference state ("the motion of the manipulator is modified", Ch. II).
+  The thesis completes the blur's velocity there with ``v_z = (z_2 - z_1) / T`` (eq. 23;
+  ``second_frame_velocity = "blur"``); by default the re-plan uses the displacement between
+  the two positions instead (``"frames"``), which on the lab's throws is three times more
+  accurate than the blur (median 0.13 against 0.44 m/s): the blur's work is the head start.
   By default the first plan moves only along the world axes the blur measures (x and z), as
   the thesis' own volume analysis assumes (Ch. IV: "the robot receives the velocity vectors
   along x and z from the first frame"; Delta y is the two-frame one); ``first_frame_axes =
@@ -40,7 +43,8 @@ Timeline:
   near, the image motion that the unmeasured v_z adds to an off-axis cup (the perspective
   term) makes the first estimate too poor to act on, and the skill waits for the second frame.
 - ``intercept-two-frame`` (the thesis' comparison, Ch. IV): the velocity from the two
-  positions, ``(p_2 - p_1) / (t_2 - t_1)``; the arm starts after the second frame, towards the
+  positions, ``(p_2 - p_1) / (t_2 - t_1)`` (plus ``g (t_2 - t_1) / 2``, so that it is the
+  velocity at the second frame, not at the middle of the interval); the arm starts after the second frame, towards the
   same instant (the arm has ``t - 1/30`` s, eq. 50).
 - *Rendezvous* (both skills, beyond the thesis): with ``rendezvous = "earliest"`` (default) the
   arm goes to the earliest point of the predicted path inside the volume where it can be
@@ -141,6 +145,7 @@ _CHOICES = {
     "first_vz": ("zero", "volume"),
     "first_frame_axes": ("all", "measured"),
     "rendezvous": ("reaction", "earliest"),
+    "second_frame_velocity": ("frames", "blur"),
 }
 
 
@@ -168,7 +173,12 @@ class InterceptSkillConfig:
         as an angle), "depth" (centre and edge, as printed), or 0 ("zero").
     sign_prior : "volume" (module doc) or "none" (keep the estimator's arbitrary sign).
     replan_on_second_frame : (blur) re-plan with v_z when the second frame arrives.
-    check_sign_on_second_frame : (blur) flip the blur velocity if the displacement between the
+    second_frame_velocity : (blur) the velocity the second-frame re-plan uses: "frames"
+        (default: the displacement between the two positions, as the two-frame baseline; on the
+        200 seed-0 throws its median error was 0.13 m/s against 0.44 m/s for "blur") or "blur"
+        (the thesis: the blur's in-plane velocity completed by eq. 23's depth difference).
+    check_sign_on_second_frame : (blur, ``second_frame_velocity = "blur"``) flip the blur
+        velocity if the displacement between the
         two frames disagrees with it.
     min_depth_m, max_depth_m : the sensor's valid depth, m (None: the scenario's
         ``extras["depth_range_m"]``, else the Kinect's default range 0.8-4.0 m).
@@ -218,6 +228,7 @@ class InterceptSkillConfig:
     sign_prior: Literal["volume", "none"] = "volume"
     replan_on_second_frame: bool = True
     check_sign_on_second_frame: bool = True
+    second_frame_velocity: Literal["frames", "blur"] = "frames"
     min_depth_m: float | None = None
     max_depth_m: float | None = None
     exposure_s: float = KINECT_EXPOSURE_S
@@ -504,6 +515,14 @@ class _Interceptor:
                 best, best_d = d, dist
         return best if best_d <= self.config.gate_m else None
 
+    def _two_frame_velocity(self, d1: _Detection, d2: _Detection) -> np.ndarray:
+        """The velocity at the second frame from two positions: ``(p_2 - p_1) / T`` is the mean
+        velocity over the interval, the velocity at its middle; under gravity the velocity at
+        ``t_2`` is that plus ``g T / 2`` (exact for a ballistic path; the thesis' two-frame
+        method stops at the mean, a 0.16 m/s bias in v_z at 30 fps)."""
+        dt = d2.t_s - d1.t_s
+        return (d2.p_world - d1.p_world) / dt + 0.5 * self.gravity * dt
+
     # ------------------------------------------------------------------ planning
     def _predict(self, p_w: np.ndarray, v_w: np.ndarray, t_from: float, t_to: float) -> np.ndarray:
         return predict_position(p_w, v_w, t_to - t_from, self.gravity)  # eqs. 24-26
@@ -785,20 +804,25 @@ class BlurInterceptor(_Interceptor):
                 return
             self.detections.append(d2)
             dt = d2.t_s - d1.t_s
-            if self.blur is not None and self.blur.success:
+            blur_ok = self.blur is not None and self.blur.success
+            if blur_ok:
                 bv = self.blur
                 disp = d2.p_cam - d1.p_cam
                 if self.config.check_sign_on_second_frame and float(np.dot(disp[:2], bv.v_cam[:2])) < 0:
                     bv = replace(bv, v_cam=-bv.v_cam)
                     self.sign_flipped_on_second = True
+            if blur_ok and self.config.second_frame_velocity == "blur":
                 # eq. 23, v_z = (z_2 - z_1) / T, z_1 from the first position (read from p_cam)
                 bv2 = refine_with_second_depth(replace(bv, p_cam=d1.p_cam), d2.z_m, dt, d2.p_cam)
                 _, v_w = camera_to_world(d2.p_cam, bv2.v_cam, self.T_world_cam)
                 how = "blur + depth difference"
             else:
-                v_w = (d2.p_world - d1.p_world) / dt  # blur failed: the two-frame velocity
-                how = "two frames (blur failed)"
-                self.first_estimate = self._estimate_record(0.5 * (d1.t_s + d2.t_s), d2.t_s, d2.p_world, v_w, np.ones(3, bool), how)
+                # beyond the thesis (config doc): once two positions exist, their displacement
+                # measures the velocity better than the first frame's blur did
+                v_w = self._two_frame_velocity(d1, d2)
+                how = "two frames" if blur_ok else "two frames (blur failed)"
+                if not blur_ok:
+                    self.first_estimate = self._estimate_record(d2.t_s, d2.t_s, d2.p_world, v_w, np.ones(3, bool), how)
             self.v_world = v_w
             self.second_estimate = self._estimate_record(d2.t_s, d2.t_s, d2.p_world, v_w, np.ones(3, bool), how)
             if self.config.replan_on_second_frame or self.traj is None:
@@ -832,7 +856,7 @@ class TwoFrameInterceptor(_Interceptor):
             if d2 is None:
                 return
             self.detections.append(d2)
-            v_w = (d2.p_world - d1.p_world) / (d2.t_s - d1.t_s)
-            self.first_estimate = self._estimate_record(0.5 * (d1.t_s + d2.t_s), d2.t_s, d2.p_world, v_w, np.ones(3, bool), "two frames")
+            v_w = self._two_frame_velocity(d1, d2)
+            self.first_estimate = self._estimate_record(d2.t_s, d2.t_s, d2.p_world, v_w, np.ones(3, bool), "two frames")
             q, qd = self._reference(state.t_s, state)
             self._aim(state.t_s, q, qd, d2.p_world, v_w, d2.t_s, "second frame (two-frame velocity)")
