@@ -135,13 +135,15 @@ class ToolInfo:
 
     ``T_ee_tool`` is the frame at the centre of the cup's opening (rim plane) with +z along the
     cup axis pointing *out* of the opening; ``inner_radius_m`` and ``depth_m`` describe the
-    cup's inner volume; ``kind`` names the tool ("cup", "paddle", "gripper").
+    cup's inner volume; ``radius_m`` is the tool's outer radius where it has one (the paddle's
+    disc); ``kind`` names the tool ("cup", "paddle", "gripper").
     """
 
     kind: str
     T_ee_tool: np.ndarray
     inner_radius_m: float = 0.0
     depth_m: float = 0.0
+    radius_m: float = 0.0
 
 
 class Truth(Protocol):

@@ -13,7 +13,7 @@ import numpy as np
 
 from .spec import RobotSpec, joint_motion
 
-__all__ = ["link_frames", "fk", "jacobian", "manipulability"]
+__all__ = ["link_frames", "link_capsules", "fk", "jacobian", "manipulability"]
 
 
 def _check_q(spec: RobotSpec, q: np.ndarray) -> np.ndarray:
@@ -41,6 +41,19 @@ def link_frames(spec: RobotSpec, q: np.ndarray) -> list[np.ndarray]:
         T = T @ joint.T_prev_joint @ _motion(joint, float(qi))
         out.append(T)
     out.append(T @ spec.T_last_ee)
+    return out
+
+
+def link_capsules(spec: RobotSpec, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The moving links as capsules ``(start, end, radius)`` in the base frame: from each
+    joint's origin to the next joint's (the last to the end effector), with the link's
+    ``link_radius`` (the joint housings' radius; the lab draws the links so, sim/scene.py).
+    For collision checks and depth self-filtering."""
+    frames = link_frames(spec, q)
+    out = []
+    for i, joint in enumerate(spec.joints):
+        T = frames[i]
+        out.append((T[:3, 3].copy(), T[:3, :3] @ spec.link_length(i) + T[:3, 3], float(joint.link_radius)))
     return out
 
 

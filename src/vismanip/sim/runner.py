@@ -19,7 +19,7 @@ import numpy as np
 
 from ..estimation.ballistics import drag_constant
 from ..runtime import BallInfo, Frame, JointCommand, Skill, SkillContext, ToolInfo
-from .scene import cup_tool_info
+from .scene import PADDLE_RADIUS_M, cup_tool_info
 from .tasks import CatchTask, EpisodeConfig, Task, Throw
 from .world import World
 
@@ -89,6 +89,8 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
     tool = None
     if parts.robot_config.tool == "cup":
         tool = cup_tool_info(parts.cup)[1]
+    elif parts.robot_config.tool == "paddle":
+        tool = ToolInfo("paddle", world.scene.T_ee_tool, radius_m=PADDLE_RADIUS_M)
     elif world.scene.T_ee_tool is not None:
         tool = ToolInfo(parts.robot_config.tool, world.scene.T_ee_tool)
     return SkillContext(

@@ -132,7 +132,12 @@ def _add_cup(body, cup: CupConfig, T_ee_in_body: np.ndarray) -> np.ndarray:
     return T_ee_tool
 
 
-def _add_paddle(body, T_ee_in_body: np.ndarray, radius: float = 0.05, thickness: float = 0.01) -> np.ndarray:
+#: the interception paddle: a light disc, diameter 10 cm (issue 4), 1 cm thick
+PADDLE_RADIUS_M = 0.05
+PADDLE_THICKNESS_M = 0.01
+
+
+def _add_paddle(body, T_ee_in_body: np.ndarray, radius: float = PADDLE_RADIUS_M, thickness: float = PADDLE_THICKNESS_M) -> np.ndarray:
     """A light disc paddle (diameter 10 cm by default); its face is the tool frame (+z out)."""
     T_ee_tool = make_T(t=[0.0, 0.0, thickness])
     g = body.add_geom()

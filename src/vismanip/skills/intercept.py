@@ -93,7 +93,7 @@ from scipy.optimize import least_squares
 
 from ..camera.kinect import KINECT_DEPTH_RANGE_M, KINECT_EXPOSURE_S
 from ..robot.ik_crs import crs_ik_position
-from ..robot.kinematics import fk
+from ..robot.kinematics import fk, link_capsules
 from ..robot.models.crs_catalyst5 import WorkingVolume, crs_working_volume
 from ..robot.spec import RobotSpec
 from ..runtime import ArmState, Frame, JointCommand, SkillContext
@@ -110,6 +110,7 @@ from ..planning.interception import (
 )
 from ..spatial import inv_T
 from ..vision.depth_blobs import THESIS_AREA_RANGE_MM2, DepthBlob, detect_depth_blob, pixel_to_camera
+from ..vision.self_filter import self_filter_mask
 from ..vision.motion_blur import BlurConfig, BlurVelocity, blur_velocity, refine_with_second_depth
 
 __all__ = ["InterceptSkillConfig", "BlurInterceptor", "TwoFrameInterceptor", "lab_blur_config", "nearest_reachable"]
@@ -205,6 +206,12 @@ class InterceptSkillConfig:
         median speed error was 45 % (against 9-23 % farther), mostly the image motion of the
         unmeasured v_z; 0.6 m was chosen on the seed-0 campaign and checked on seed 1 (100
         throws: 0.90 against 0.87 without it).
+    self_filter : remove the arm itself from the depth image before detection, once it has
+        moved (its links as capsules from the joint reference at the frame's capture time, the
+        paddle as a sphere; :func:`~vismanip.vision.self_filter.self_filter_mask`): a moving arm
+        in view otherwise forms blobs of its own that merge with a cup passing near it.
+    self_filter_padding_m : added to the links' and the paddle's radii, m (tracking error,
+        depth noise).
     rgb_background : measure the blur's contrast against the first colour frame, the armed,
         empty scene that also starts the depth background (background subtraction, as the
         depth detection does; the arm does not move before the first detection). False:
@@ -235,6 +242,8 @@ class InterceptSkillConfig:
     depth_exposure_fraction: float | None = None
     nearest_reachable_target: bool = True
     rgb_background: bool = True
+    self_filter: bool = True
+    self_filter_padding_m: float = 0.03
     rendezvous: Literal["reaction", "earliest"] = "earliest"
     first_vz: Literal["zero", "volume"] = "zero"
     first_vz_max_mps: float = 6.0
@@ -253,6 +262,8 @@ class InterceptSkillConfig:
             raise ValueError(f"InterceptSkillConfig.limit_fraction: expected a value in [0.05, 1], got {self.limit_fraction!r}")
         if not self.reaction_s > 0:
             raise ValueError(f"InterceptSkillConfig.reaction_s: expected a value > 0 s, got {self.reaction_s!r}")
+        if not self.self_filter_padding_m >= 0:
+            raise ValueError(f"InterceptSkillConfig.self_filter_padding_m: expected a value >= 0 m, got {self.self_filter_padding_m!r}")
         if not self.first_vz_max_mps > 0:
             raise ValueError(f"InterceptSkillConfig.first_vz_max_mps: expected a value > 0 m/s, got {self.first_vz_max_mps!r}")
         if not (self.rendezvous_horizon_s > 0 and self.rendezvous_step_s > 0 and self.rendezvous_slack_s >= 0):
@@ -445,7 +456,7 @@ class _Interceptor:
         bg[~np.isfinite(bg)] = np.nan  # no return: any valid depth there is foreground
         return bg
 
-    def _usable(self, blob: DepthBlob, depth: np.ndarray) -> bool:
+    def _usable(self, blob: DepthBlob, depth: np.ndarray, arm: np.ndarray | None = None) -> bool:
         """Whether the blob is the whole object: not cut by the image border, not at the ends of
         the depth range, and not next to pixels that lost their return (part of the object
         nearer than the sensor's minimum range hides the background there)."""
@@ -462,6 +473,8 @@ class _Interceptor:
         m = blob.mask[v0:v1, u0:u1].astype(np.uint8)
         ring = ndimage.binary_dilation(m > 0, structure=np.ones((5, 5), bool)) & (m == 0)
         lost = ~np.isfinite(depth[v0:v1, u0:u1]) & np.isfinite(self.bg[v0:v1, u0:u1])
+        if arm is not None:
+            lost &= ~arm[v0:v1, u0:u1]  # removed as the arm, not lost
         return bool(np.mean(lost[ring]) <= c.max_lost_fraction) if ring.any() else True
 
     def _detect(self, f: Frame) -> tuple[_Detection | None, list[DepthBlob]]:
@@ -472,8 +485,10 @@ class _Interceptor:
             self.bg = far.copy()
             self.bg_rgb = f.rgb
             return None, []
+        arm = self._arm_pixels(f, depth)
+        seen = depth if arm is None else np.where(arm, np.nan, depth)
         det = detect_depth_blob(
-            depth, self.K, background_m=self._background_for_detector(), margin_m=c.background_margin_m,
+            seen, self.K, background_m=self._background_for_detector(), margin_m=c.background_margin_m,
             min_depth_m=self.min_depth, max_depth_m=self.max_depth, area_range_mm2=c.area_range_mm2,
         )
         # valid readings only: a pixel with no return now (too near: the object itself close
@@ -482,11 +497,28 @@ class _Interceptor:
         if not det.success:
             self.detect_reasons.append(det.reason)
             return None, []
-        blobs = [b for b in det.candidates if self._usable(b, depth)]
+        blobs = [b for b in det.candidates if self._usable(b, seen, arm)]
         if not blobs:
             self.detect_reasons.append("blobs only at the image border or the near end of the depth range")
             return None, []
         return self._to_detection(f, blobs[0]), blobs
+
+    def _arm_pixels(self, f: Frame, depth: np.ndarray) -> np.ndarray | None:
+        """``config.self_filter``: the foreground pixels that see the arm (None while the arm
+        has not moved: it is then part of the background)."""
+        c = self.config
+        if not c.self_filter or self.traj is None:
+            return None
+        q = self.traj.sample(f.t_capture_s)[0]
+        T = self.T_world_base
+        caps = [(T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3], r) for a, b, r in link_capsules(self.ctx.robot, q)]
+        tool = self.ctx.tool
+        if tool.radius_m > 0:
+            p_tool = (T @ fk(self.ctx.robot, q) @ tool.T_ee_tool)[:3, 3]
+            caps.append((p_tool, p_tool, tool.radius_m))
+        bg = self.bg
+        front = np.isfinite(depth) & (~np.isfinite(bg) | (depth < bg - c.background_margin_m))
+        return self_filter_mask(depth, self.K, self.T_world_cam, caps, c.self_filter_padding_m, candidates=front)
 
     def _first_detection(self, f: Frame, state: ArmState) -> _Detection | None:
         """Look for the object until it is first found; then the reaction interval starts:

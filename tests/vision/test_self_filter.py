@@ -1,0 +1,91 @@
+"""Robot self-filtering: capsule distances, the mask on a synthetic depth image, and on the
+lab's rendered depth of the CRS arm after it has moved (the arm's pixels are removed, the
+cup's are not)."""
+
+import numpy as np
+import pytest
+
+from vismanip.camera.pinhole import PinholeCamera
+from vismanip.robot.kinematics import fk, link_capsules, link_frames
+from vismanip.robot.models.crs_catalyst5 import crs_catalyst5
+from vismanip.vision.self_filter import distance_to_capsules, self_filter_mask
+
+
+def test_distance_to_capsules_segment_and_sphere():
+    caps = [(np.zeros(3), np.array([1.0, 0.0, 0.0]), 0.1), (np.array([0.0, 2.0, 0.0]),) * 2 + (0.2,)]
+    P = np.array([[0.5, 0.3, 0.0], [-0.4, 0.0, 0.0], [1.0, 0.0, 0.05], [0.0, 2.5, 0.0], [0.5, 0.0, 0.0]])
+    d = distance_to_capsules(P, caps)
+    np.testing.assert_allclose(d, [0.2, 0.3, -0.05, 0.3, -0.1], atol=1e-12)
+    assert np.all(np.isinf(distance_to_capsules(P, [])))
+
+
+def test_self_filter_mask_on_a_synthetic_depth_image():
+    cam = PinholeCamera(fx=500.0, fy=500.0, cx=80.0, cy=60.0, width=160, height=120)
+    depth = np.full((120, 160), 2.0)
+    depth[50:70, 70:90] = 1.0  # a patch 1 m in front of the camera, on the axis: the "arm"
+    depth[10:20, 10:20] = 1.0  # another patch far off the arm: the "object"
+    depth[0, 0] = np.nan
+    caps = [(np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]), 0.05)]  # a sphere at the first patch
+    m = self_filter_mask(depth, cam, np.eye(4), caps, padding_m=0.01)
+    assert m[50:70, 70:90].all()  # the patch spans +-0.02 m around the sphere's centre
+    assert not m[10:20, 10:20].any() and not m[0, 0]
+    assert m.sum() == 400
+    # candidates restrict the test; a pose moves the capsules with the camera frame
+    assert not self_filter_mask(depth, cam, np.eye(4), caps, 0.01, candidates=np.zeros_like(m)).any()
+    T = np.eye(4)
+    T[:3, 3] = [0.0, 0.0, -1.0]  # the camera 1 m behind the world origin: the sphere now at 2 m depth
+    assert not self_filter_mask(depth, cam, T, caps, 0.01)[50:70, 70:90].any()
+    with pytest.raises(ValueError, match="padding_m must be >= 0"):
+        self_filter_mask(depth, cam, np.eye(4), caps, -0.1)
+    with pytest.raises(ValueError, match="candidates .* differ in shape"):
+        self_filter_mask(depth, cam, np.eye(4), caps, 0.0, candidates=np.ones((2, 2), bool))
+
+
+def test_link_capsules_follow_the_kinematic_chain():
+    spec = crs_catalyst5()
+    q = spec.q_home + np.array([0.3, -0.2, 0.4, 0.1, 0.0])
+    caps = link_capsules(spec, q)
+    frames = link_frames(spec, q)
+    assert len(caps) == spec.n
+    for i, (a, b, r) in enumerate(caps):
+        np.testing.assert_allclose(a, frames[i][:3, 3], atol=1e-12)
+        assert r == spec.joints[i].link_radius
+        if i + 1 < spec.n:
+            np.testing.assert_allclose(b, frames[i + 1][:3, 3], atol=1e-12)
+    np.testing.assert_allclose(caps[-1][1], fk(spec, q)[:3, 3], atol=1e-12)
+
+
+@pytest.mark.sim
+def test_self_filter_removes_the_moved_arm_from_the_lab_depth():
+    from vismanip.bench.campaign import build_world
+    from vismanip.bench.scenario import load_scenario
+    from vismanip.sim.scene import PADDLE_RADIUS_M
+
+    sc = load_scenario("kinect-intercept")
+    world = build_world(sc)
+    try:
+        cam = next(iter(world.cameras.values()))
+        info, cfg = cam.info(), cam.cfg
+        q0 = world.robot.q_home if sc.robot.q_start is None else np.asarray(sc.robot.q_start, float)
+
+        def depth_at(q):
+            world.reset(q0=q)
+            return world.renderer.render(world.data, cfg.name, cfg.width, cfg.height, depth=True)[1].astype(float)
+
+        bg = depth_at(q0)
+        q = q0 + np.array([0.35, 0.25, -0.35, 0.3, 0.0])
+        depth = depth_at(q)
+        np.testing.assert_allclose(world.arm_state().q, q, atol=1e-9)  # inside the joint ranges
+        front = depth < bg - 0.1
+        assert front.sum() > 3000  # the arm has moved in front of where it rested
+        T = world.scene.T_world_base
+        caps = [(T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3], r) for a, b, r in link_capsules(world.robot, q)]
+        p_tool = (T @ fk(world.robot, q) @ world.scene.T_ee_tool)[:3, 3]
+        caps.append((p_tool, p_tool, PADDLE_RADIUS_M))
+        mask = self_filter_mask(depth, info.camera, info.T_world_cam, caps, 0.02, candidates=front)
+        assert mask[front].mean() > 0.98, mask[front].mean()
+        # nothing farther than the padding from the arm is removed
+        v, u = np.nonzero(front & ~mask)
+        assert v.size < 0.02 * front.sum()
+    finally:
+        world.close()
