@@ -159,6 +159,10 @@ class InterceptSkillConfig:
         constant acceleration, at the target at the deadline while moving, then braking).
     accel : the sigmoid blocks' acceleration, "limit", "arrive" or "thesis".
     limit_fraction : plan within this fraction of the arm's velocity and acceleration limits.
+    range_margin_rad : plan this far inside the joint ranges, rad. The lab's limit filter (like
+        a real controller) keeps 0.01 rad from the range ends; a plan to the very end (the CRS
+        shoulder rests at its lower limit, 0) was held there by the filter while the plan went
+        on, so the arm fell behind its reference and every later command was clipped.
     area_range_mm2 : accepted blob areas at their depth, mm^2.
     background_margin_m : foreground = at least this much closer than the background, m.
     near_margin_m : blobs whose median depth is within this of the sensor's minimum are ignored, m.
@@ -223,6 +227,7 @@ class InterceptSkillConfig:
     trajectory: Literal["sigmoid", "pass-through"] = "sigmoid"
     accel: Literal["limit", "arrive", "thesis"] = "limit"
     limit_fraction: float = 0.9
+    range_margin_rad: float = 0.02
     area_range_mm2: tuple[float, float] = THESIS_AREA_RANGE_MM2
     background_margin_m: float = 0.10
     near_margin_m: float = 0.05
@@ -260,6 +265,8 @@ class InterceptSkillConfig:
                 raise ValueError(f"InterceptSkillConfig.{name}: expected {options}, got {getattr(self, name)!r}")
         if not 0.05 <= self.limit_fraction <= 1.0:
             raise ValueError(f"InterceptSkillConfig.limit_fraction: expected a value in [0.05, 1], got {self.limit_fraction!r}")
+        if not 0 <= self.range_margin_rad < 0.2:
+            raise ValueError(f"InterceptSkillConfig.range_margin_rad: expected a value in [0, 0.2) rad, got {self.range_margin_rad!r}")
         if not self.reaction_s > 0:
             raise ValueError(f"InterceptSkillConfig.reaction_s: expected a value > 0 s, got {self.reaction_s!r}")
         if not self.self_filter_padding_m >= 0:
@@ -273,9 +280,19 @@ class InterceptSkillConfig:
             )
 
 
-def _scaled_spec(spec: RobotSpec, fraction: float) -> RobotSpec:
-    joints = tuple(replace(j, qd_max=j.qd_max * fraction, qdd_max=j.qdd_max * fraction) for j in spec.joints)
-    return replace(spec, joints=joints)
+def _planning_spec(spec: RobotSpec, fraction: float, range_margin: float) -> RobotSpec:
+    """The arm as the skill plans with it: ``fraction`` of the velocity and acceleration limits
+    and the joint ranges shrunk by ``range_margin`` rad at both ends."""
+    joints = tuple(
+        replace(
+            j, qd_max=j.qd_max * fraction, qdd_max=j.qdd_max * fraction,
+            q_min=j.q_min + range_margin, q_max=j.q_max - range_margin,
+        )
+        for j in spec.joints
+    )
+    lo, hi = np.array([j.q_min for j in joints]), np.array([j.q_max for j in joints])
+    q_home = None if spec.q_home is None else np.clip(spec.q_home, lo, hi)
+    return replace(spec, joints=joints, q_home=q_home)
 
 
 @dataclass(frozen=True)
@@ -428,7 +445,7 @@ class _Interceptor:
             **({"depth_noise_coeff": float(ex["depth_noise_coeff"])} if ex.get("depth_noise_coeff") else {}),
         )
         self.depth_fraction = self.blur_cfg.depth_exposure_fraction
-        self.plan_spec = _scaled_spec(context.robot, c.limit_fraction)
+        self.plan_spec = _planning_spec(context.robot, c.limit_fraction, c.range_margin_rad)
         self.gravity = np.asarray(context.gravity, dtype=float)
         self.axes_known_first = np.array(frames_needed_for_camera(self.T_world_cam[:3, :3])) == 1
         self.rng = context.rng
