@@ -17,7 +17,11 @@ __all__ = ["side_by_side_video", "label"]
 def label(img: np.ndarray, text: str, org=(8, 22), scale: float = 0.55) -> np.ndarray:
     """Draw ``text`` on a copy of ``img`` (RGB uint8) with a dark outline for legibility."""
     out = np.ascontiguousarray(img.copy())
-    cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 3, cv2.LINE_AA)
+    x, y = org
+    # the outline is the same text shifted by one pixel each way: a thicker stroke would not do,
+    # since OpenCV 5 draws thicker text with wider glyphs, and the two layers would drift apart
+    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+        cv2.putText(out, text, (x + dx, y + dy), cv2.FONT_HERSHEY_SIMPLEX, scale, (0, 0, 0), 1, cv2.LINE_AA)
     cv2.putText(out, text, org, cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
     return out
 
