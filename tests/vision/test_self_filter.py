@@ -53,6 +53,13 @@ def test_link_capsules_follow_the_kinematic_chain():
         if i + 1 < spec.n:
             np.testing.assert_allclose(b, frames[i + 1][:3, 3], atol=1e-12)
     np.testing.assert_allclose(caps[-1][1], fk(spec, q)[:3, 3], atol=1e-12)
+    T = np.eye(4)
+    T[:3, :3] = [[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    T[:3, 3] = [0.1, 0.2, 0.3]
+    for (a, b, r), (aw, bw, rw) in zip(caps, link_capsules(spec, q, T)):  # in the world frame
+        np.testing.assert_allclose(aw, T[:3, :3] @ a + T[:3, 3], atol=1e-12)
+        np.testing.assert_allclose(bw, T[:3, :3] @ b + T[:3, 3], atol=1e-12)
+        assert rw == r
 
 
 @pytest.mark.sim
@@ -79,7 +86,7 @@ def test_self_filter_removes_the_moved_arm_from_the_lab_depth():
         front = depth < bg - 0.1
         assert front.sum() > 3000  # the arm has moved in front of where it rested
         T = world.scene.T_world_base
-        caps = [(T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3], r) for a, b, r in link_capsules(world.robot, q)]
+        caps = link_capsules(world.robot, q, T)
         p_tool = (T @ fk(world.robot, q) @ world.scene.T_ee_tool)[:3, 3]
         caps.append((p_tool, p_tool, PADDLE_RADIUS_M))
         mask = self_filter_mask(depth, info.camera, info.T_world_cam, caps, 0.02, candidates=front)

@@ -44,12 +44,16 @@ def link_frames(spec: RobotSpec, q: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def link_capsules(spec: RobotSpec, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, float]]:
-    """The moving links as capsules ``(start, end, radius)`` in the base frame: from each
-    joint's origin to the next joint's (the last to the end effector), with the link's
-    ``link_radius`` (the joint housings' radius; the lab draws the links so, sim/scene.py).
-    For collision checks and depth self-filtering."""
+def link_capsules(
+    spec: RobotSpec, q: np.ndarray, T_world_base: np.ndarray | None = None
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """The moving links as capsules ``(start, end, radius)`` in the base frame (or the world
+    frame, given ``T_world_base``): from each joint's origin to the next joint's (the last to
+    the end effector), with the link's ``link_radius`` (the joint housings' radius; the lab
+    draws the links so, sim/scene.py). For collision checks and depth self-filtering."""
     frames = link_frames(spec, q)
+    if T_world_base is not None:
+        frames = [np.asarray(T_world_base, dtype=float) @ T for T in frames]
     out = []
     for i, joint in enumerate(spec.joints):
         T = frames[i]

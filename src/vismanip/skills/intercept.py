@@ -527,11 +527,10 @@ class _Interceptor:
         if not c.self_filter or self.traj is None:
             return None
         q = self.traj.sample(f.t_capture_s)[0]
-        T = self.T_world_base
-        caps = [(T[:3, :3] @ a + T[:3, 3], T[:3, :3] @ b + T[:3, 3], r) for a, b, r in link_capsules(self.ctx.robot, q)]
+        caps = link_capsules(self.ctx.robot, q, self.T_world_base)
         tool = self.ctx.tool
         if tool.radius_m > 0:
-            p_tool = (T @ fk(self.ctx.robot, q) @ tool.T_ee_tool)[:3, 3]
+            p_tool = (self.T_world_base @ fk(self.ctx.robot, q) @ tool.T_ee_tool)[:3, 3]
             caps.append((p_tool, p_tool, tool.radius_m))
         bg = self.bg
         front = np.isfinite(depth) & (~np.isfinite(bg) | (depth < bg - c.background_margin_m))
