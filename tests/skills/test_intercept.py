@@ -55,6 +55,36 @@ def test_nearest_reachable_stays_in_range_and_beats_clipping():
     assert np.linalg.norm(fk(spec, q_ok)[:3, 3] - fk(spec, np.array([0.3, 0.2, -0.3, 0.0, 0.0]))[:3, 3]) < 1e-6
 
 
+def test_planning_spec_keeps_inside_the_joint_ranges():
+    from vismanip.skills.intercept import _planning_spec
+
+    spec = crs_catalyst5()
+    plan = _planning_spec(spec, 0.9, 0.02)
+    np.testing.assert_allclose(plan.q_min, spec.q_min + 0.02)
+    np.testing.assert_allclose(plan.q_max, spec.q_max - 0.02)
+    np.testing.assert_allclose(plan.qd_max, 0.9 * spec.qd_max)
+    np.testing.assert_allclose(plan.qdd_max, 0.9 * spec.qdd_max)
+    assert spec.q_home[1] == spec.q_min[1]  # the CRS shoulder rests at its lower limit ...
+    assert np.all(plan.q_home >= plan.q_min) and np.all(plan.q_home <= plan.q_max)  # ... the plan's home is inside
+    with pytest.raises(ValueError, match="range_margin_rad: expected a value in"):
+        InterceptSkillConfig(range_margin_rad=-0.01)
+
+
+@pytest.mark.sim
+def test_blur_episode_is_not_held_at_a_joint_limit():
+    """Throw 1 of kinect-intercept: the first plan lowers the shoulder, which rests at its lower
+    limit. Planned to the range's end, the lab's limit filter held the joint there while the plan
+    went on (22 position, then 36 velocity clips); planned inside the range, neither."""
+    from vismanip.bench.campaign import run_trial
+    from vismanip.bench.scenario import load_scenario
+
+    sc = load_scenario("kinect-intercept")
+    _, ep = run_trial(sc, "intercept-blur", 1, 0)
+    assert ep.clip_counts["position"] == 0 and ep.clip_counts["velocity"] == 0, ep.clip_counts
+    _, ep0 = run_trial(sc, "intercept-blur", 1, 0, skill_options={"range_margin_rad": 0.0})
+    assert ep0.clip_counts["position"] > 0  # what the margin prevents
+
+
 def test_lab_blur_config_and_validation():
     cfg = lab_blur_config()
     assert cfg.depth_exposure_fraction == 0.5  # the lab's depth: the sub-frame nearest mid-exposure
