@@ -91,8 +91,8 @@ def test_self_filter_removes_the_moved_arm_from_the_lab_depth():
         caps.append((p_tool, p_tool, PADDLE_RADIUS_M))
         mask = self_filter_mask(depth, info.camera, info.T_world_cam, caps, 0.02, candidates=front)
         assert mask[front].mean() > 0.98, mask[front].mean()
-        # nothing farther than the padding from the arm is removed
-        v, u = np.nonzero(front & ~mask)
-        assert v.size < 0.02 * front.sum()
+        # without the padding the model is what the lab draws: still most of the arm's pixels
+        tight = self_filter_mask(depth, info.camera, info.T_world_cam, caps, 0.0, candidates=front)
+        assert 0.8 < tight[front].mean() <= mask[front].mean()
     finally:
         world.close()

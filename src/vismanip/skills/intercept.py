@@ -17,7 +17,9 @@ Per frame (Ch. II "Object Detection", Ch. IV):
    rectangle's centre (eqs. 6-11); ``z`` is the blob's median depth (``depth_from``; the
    thesis reads the centre pixel, eqs. 46-47, which on a spinning cup jumps between surface
    points) plus ``depth_to_center_m`` (the camera sees the near surface; the centre is about
-   one radius behind it);
+   one radius behind it). Once the arm has moved (it is part of the background until then),
+   the pixels that see it are removed first (``self_filter``: its links as capsules at the
+   joint reference of the frame's capture time, as a real robot's depth self-filter does);
 2. ``intercept-blur`` only, on the first frame: the blur parameters and the velocity from the
    full equation (eqs. 11-22, :func:`~vismanip.vision.motion_blur.blur_velocity`), v_z = 0.
 
@@ -44,8 +46,8 @@ Timeline:
   term) makes the first estimate too poor to act on, and the skill waits for the second frame.
 - ``intercept-two-frame`` (the thesis' comparison, Ch. IV): the velocity from the two
   positions, ``(p_2 - p_1) / (t_2 - t_1)`` (plus ``g (t_2 - t_1) / 2``, so that it is the
-  velocity at the second frame, not at the middle of the interval); the arm starts after the second frame, towards the
-  same instant (the arm has ``t - 1/30`` s, eq. 50).
+  velocity at the second frame, not at the middle of the interval); the arm starts after the
+  second frame, towards the same instant (the arm has ``t - 1/30`` s, eq. 50).
 - *Rendezvous* (both skills, beyond the thesis): with ``rendezvous = "earliest"`` (default) the
   arm goes to the earliest point of the predicted path inside the volume where it can be
   waiting (:func:`~vismanip.planning.interception.earliest_rendezvous`) instead of the point
@@ -110,8 +112,8 @@ from ..planning.interception import (
 )
 from ..spatial import inv_T
 from ..vision.depth_blobs import THESIS_AREA_RANGE_MM2, DepthBlob, detect_depth_blob, pixel_to_camera
-from ..vision.self_filter import self_filter_mask
 from ..vision.motion_blur import BlurConfig, BlurVelocity, blur_velocity, refine_with_second_depth
+from ..vision.self_filter import self_filter_mask
 
 __all__ = ["InterceptSkillConfig", "BlurInterceptor", "TwoFrameInterceptor", "lab_blur_config", "nearest_reachable"]
 
@@ -182,9 +184,8 @@ class InterceptSkillConfig:
         (default: the displacement between the two positions, as the two-frame baseline; on the
         200 seed-0 throws its median error was 0.13 m/s against 0.44 m/s for "blur") or "blur"
         (the thesis: the blur's in-plane velocity completed by eq. 23's depth difference).
-    check_sign_on_second_frame : (blur, ``second_frame_velocity = "blur"``) flip the blur
-        velocity if the displacement between the
-        two frames disagrees with it.
+    check_sign_on_second_frame : (blur) flip the blur velocity if the displacement between the
+        two frames disagrees with it (what ``second_frame_velocity = "blur"`` then uses).
     min_depth_m, max_depth_m : the sensor's valid depth, m (None: the scenario's
         ``extras["depth_range_m"]``, else the Kinect's default range 0.8-4.0 m).
     exposure_s : RGB exposure T, s (the scenario's ``extras["exposure_s"]`` wins).

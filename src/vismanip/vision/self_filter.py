@@ -14,7 +14,7 @@ the few thousand pixels in front of the background, not of the whole image.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
