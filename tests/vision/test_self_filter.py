@@ -1,6 +1,6 @@
-"""Robot self-filtering: capsule distances, the mask on a synthetic depth image, and on the
-lab's rendered depth of the CRS arm after it has moved (the arm's pixels are removed, the
-cup's are not)."""
+"""Robot self-filtering: capsule distances, the mask on synthetic depth images (frames, and an
+object next to the arm: it keeps its pixels unless it is within the padding), and on the lab's
+rendered depth of the CRS arm after it has moved (the arm's pixels are removed)."""
 
 import numpy as np
 import pytest
@@ -35,10 +35,54 @@ def test_self_filter_mask_on_a_synthetic_depth_image():
     T = np.eye(4)
     T[:3, 3] = [0.0, 0.0, -1.0]  # the camera 1 m behind the world origin: the sphere now at 2 m depth
     assert not self_filter_mask(depth, cam, T, caps, 0.01)[50:70, 70:90].any()
+    # a camera at (-1, 0.2, 0.5) looking along world +x (T_world_cam maps camera points into the
+    # world): the sphere at world (0, 0.2, 0.5) is 1 m ahead on its axis, where the patch is
+    T = np.eye(4)
+    T[:3, :3] = [[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]
+    T[:3, 3] = [-1.0, 0.2, 0.5]
+    caps_w = [(np.array([0.0, 0.2, 0.5]),) * 2 + (0.05,)]
+    assert self_filter_mask(depth, cam, T, caps_w, 0.01)[50:70, 70:90].all()
+    assert not self_filter_mask(depth, cam, np.linalg.inv(T), caps_w, 0.01).any()  # the inverse is wrong
     with pytest.raises(ValueError, match="padding_m must be >= 0"):
         self_filter_mask(depth, cam, np.eye(4), caps, -0.1)
     with pytest.raises(ValueError, match="candidates .* differ in shape"):
         self_filter_mask(depth, cam, np.eye(4), caps, 0.0, candidates=np.ones((2, 2), bool))
+
+
+def _spheres_depth(cam, spheres, background_m=3.0):
+    """Depth image (along the optical axis) of spheres ``(centre, radius)`` in the camera frame."""
+    u, v = np.meshgrid(np.arange(cam.width) + 0.0, np.arange(cam.height) + 0.0)
+    d = np.stack([(u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, np.ones_like(u)], axis=-1)  # rays with z = 1
+    depth = np.full(u.shape, background_m)
+    for c, r in spheres:
+        c = np.asarray(c, float)
+        a = np.sum(d * d, -1)
+        b = -2.0 * d @ c
+        disc = b * b - 4.0 * a * (c @ c - r * r)
+        hit = disc >= 0
+        t = (-b - np.sqrt(np.where(hit, disc, 0.0))) / (2.0 * a)  # the near surface, z = t
+        depth = np.where(hit & (t < depth), t, depth)
+    return depth
+
+
+def test_an_object_near_the_arm_loses_only_what_lies_within_the_padding():
+    """A cup 3 cm from the arm's surface keeps all its pixels with 2 cm of padding and loses its
+    side facing the arm with 4 cm (what the interception skills then treat as a cut blob)."""
+    cam = PinholeCamera(fx=500.0, fy=500.0, cx=80.0, cy=60.0, width=160, height=120)
+    arm_c, arm_r = np.array([-0.06, 0.0, 1.0]), 0.05
+    cup_c, cup_r = np.array([0.06, 0.0, 1.0]), 0.04  # surfaces 0.12 - 0.09 = 0.03 m apart
+    depth = _spheres_depth(cam, [(arm_c, arm_r), (cup_c, cup_r)])
+    front = depth < 2.0
+    pts_x = (np.arange(cam.width) - cam.cx) / cam.fx * depth  # x of each pixel's point
+    cup_px = front & (pts_x > 0.0)
+    arm_px = front & (pts_x <= 0.0)
+    caps = [(arm_c, arm_c, arm_r)]
+    m2 = self_filter_mask(depth, cam, np.eye(4), caps, 0.02, candidates=front)
+    assert m2[arm_px].mean() > 0.95 and not m2[cup_px].any()
+    m4 = self_filter_mask(depth, cam, np.eye(4), caps, 0.04, candidates=front)
+    lost = m4 & cup_px
+    assert lost.any() and lost.sum() < 0.3 * cup_px.sum()
+    assert pts_x[lost].max() < cup_c[0]  # only the side facing the arm
 
 
 def test_link_capsules_follow_the_kinematic_chain():
@@ -96,3 +140,32 @@ def test_self_filter_removes_the_moved_arm_from_the_lab_depth():
         assert 0.8 < tight[front].mean() <= mask[front].mean()
     finally:
         world.close()
+
+
+@pytest.mark.parametrize("arm_depth_m, usable", [(1.0, False), (1.4, True)])
+def test_a_blob_cut_by_the_self_filter_waits_for_the_next_frame(arm_depth_m, usable):
+    """The interception skills' rule (``_usable``): removed arm pixels next to a blob at the
+    blob's own depth may be its side, cut away, so the blob is not used; the arm seen behind
+    the cup (0.4 m farther) is no cut."""
+    from vismanip.skills.intercept import BlurInterceptor
+    from vismanip.vision.depth_blobs import detect_depth_blob
+
+    cam = PinholeCamera(fx=521.5, fy=520.3, cx=320.0, cy=240.0, width=640, height=480)
+    cup_c, cup_r = np.array([0.03, 0.0, 1.0]), 0.04
+    arm_c = np.array([0.03 * arm_depth_m - 0.09, 0.0, arm_depth_m])  # beside the cup in the image, touching it
+    arm_r = 0.05
+    raw = _spheres_depth(cam, [(cup_c, cup_r), (arm_c, arm_r)])
+    bg = np.full_like(raw, 3.0)
+    sk = BlurInterceptor()
+    sk.min_depth, sk.max_depth, sk.bg = 0.4, 3.5, bg
+    front = raw < bg - sk.config.background_margin_m
+    arm = self_filter_mask(raw, cam, np.eye(4), [(arm_c, arm_c, arm_r)], 0.04, candidates=front)
+    assert (arm & front).any()
+    seen = np.where(arm, np.nan, raw)
+    det = detect_depth_blob(seen, cam, background_m=bg, margin_m=0.1, min_depth_m=0.4, max_depth_m=3.5, area_range_mm2=(1600.0, 6400.0))
+    assert det.success, det.reason
+    cup = min(det.candidates, key=lambda b: abs(b.depth_m - 0.97))
+    from scipy import ndimage
+
+    assert (ndimage.binary_dilation(cup.mask, iterations=2) & arm).any()  # the removed pixels border the blob
+    assert sk._usable(cup, seen, arm, raw) is usable

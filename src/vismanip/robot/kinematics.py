@@ -49,8 +49,10 @@ def link_capsules(
 ) -> list[tuple[np.ndarray, np.ndarray, float]]:
     """The moving links as capsules ``(start, end, radius)`` in the base frame (or the world
     frame, given ``T_world_base``): from each joint's origin to the next joint's (the last to
-    the end effector), with the link's ``link_radius`` (the joint housings' radius; the lab
-    draws the links so, sim/scene.py). For collision checks and depth self-filtering."""
+    the end effector), with the link's ``link_radius`` (the lab draws each link as a capsule of
+    0.8 ``link_radius`` and its joint housing as a cylinder of ``link_radius``, sim/scene.py:
+    these capsules enclose the drawn links, and the housings all but their rims). For collision
+    checks and depth self-filtering."""
     frames = link_frames(spec, q)
     if T_world_base is not None:
         frames = [np.asarray(T_world_base, dtype=float) @ T for T in frames]

@@ -179,13 +179,16 @@ class InterceptSkillConfig:
         object's two edges along the motion, so that a round object's own curvature is not read
         as an angle), "depth" (centre and edge, as printed), or 0 ("zero").
     sign_prior : "volume" (module doc) or "none" (keep the estimator's arbitrary sign).
-    replan_on_second_frame : (blur) re-plan with v_z when the second frame arrives.
+    replan_on_second_frame : (blur) re-plan when the second frame arrives (with the velocity
+        that ``second_frame_velocity`` names).
     second_frame_velocity : (blur) the velocity the second-frame re-plan uses: "frames"
         (default: the displacement between the two positions, as the two-frame baseline; on the
         200 seed-0 throws its median error was 0.13 m/s against 0.44 m/s for "blur") or "blur"
         (the thesis: the blur's in-plane velocity completed by eq. 23's depth difference).
     check_sign_on_second_frame : (blur) flip the blur velocity if the displacement between the
-        two frames disagrees with it (what ``second_frame_velocity = "blur"`` then uses).
+        two frames disagrees with it (what ``second_frame_velocity = "blur"`` then uses; with
+        "frames" the flip is only reported, ``sign_flipped_on_second_frame``: whether the
+        first frame's sign was wrong).
     min_depth_m, max_depth_m : the sensor's valid depth, m (None: the scenario's
         ``extras["depth_range_m"]``, else the Kinect's default range 0.8-4.0 m).
     exposure_s : RGB exposure T, s (the scenario's ``extras["exposure_s"]`` wins).
@@ -215,7 +218,10 @@ class InterceptSkillConfig:
     self_filter : remove the arm itself from the depth image before detection, once it has
         moved (its links as capsules from the joint reference at the frame's capture time, the
         paddle as a sphere; :func:`~vismanip.vision.self_filter.self_filter_mask`): a moving arm
-        in view otherwise forms blobs of its own that merge with a cup passing near it.
+        in view otherwise forms blobs of its own that merge with a cup passing near it. A blob
+        next to removed pixels at its own depth is taken as cut and waits for the next frame
+        (:meth:`_usable`). ``intercept-two-frame`` does not move before its second detection,
+        so the filter never acts there.
     self_filter_padding_m : added to the links' and the paddle's radii, m (tracking error,
         depth noise).
     rgb_background : measure the blur's contrast against the first colour frame, the armed,
@@ -285,6 +291,9 @@ class InterceptSkillConfig:
 def _planning_spec(spec: RobotSpec, fraction: float, range_margin: float) -> RobotSpec:
     """The arm as the skill plans with it: ``fraction`` of the velocity and acceleration limits
     and the joint ranges shrunk by ``range_margin`` rad at both ends."""
+    narrow = [j.name for j in spec.joints if j.q_max - j.q_min <= 2.0 * range_margin]
+    if narrow:
+        raise ValueError(f"range_margin_rad = {range_margin} rad leaves no range for joint(s) {', '.join(narrow)} of {spec.name}")
     joints = tuple(
         replace(
             j, qd_max=j.qd_max * fraction, qdd_max=j.qdd_max * fraction,
@@ -475,10 +484,13 @@ class _Interceptor:
         bg[~np.isfinite(bg)] = np.nan  # no return: any valid depth there is foreground
         return bg
 
-    def _usable(self, blob: DepthBlob, depth: np.ndarray, arm: np.ndarray | None = None) -> bool:
+    def _usable(self, blob: DepthBlob, depth: np.ndarray, arm: np.ndarray | None = None, raw: np.ndarray | None = None) -> bool:
         """Whether the blob is the whole object: not cut by the image border, not at the ends of
         the depth range, and not next to pixels that lost their return (part of the object
-        nearer than the sensor's minimum range hides the background there)."""
+        nearer than the sensor's minimum range hides the background there) or that the
+        self-filter removed at the object's own depth (``arm``, with the unfiltered ``raw``
+        depth: they may be the object's side nearest the arm, cut away; the arm seen behind or
+        in front of the object, more than ``background_margin_m`` away in depth, is not a cut)."""
         c = self.config
         h, w = depth.shape
         vv, uu = np.nonzero(blob.mask)
@@ -493,7 +505,8 @@ class _Interceptor:
         ring = ndimage.binary_dilation(m > 0, structure=np.ones((5, 5), bool)) & (m == 0)
         lost = ~np.isfinite(depth[v0:v1, u0:u1]) & np.isfinite(self.bg[v0:v1, u0:u1])
         if arm is not None:
-            lost &= ~arm[v0:v1, u0:u1]  # removed as the arm, not lost
+            at_object = np.abs(raw[v0:v1, u0:u1] - blob.depth_m) <= c.background_margin_m
+            lost = (lost & ~arm[v0:v1, u0:u1]) | (arm[v0:v1, u0:u1] & at_object)
         return bool(np.mean(lost[ring]) <= c.max_lost_fraction) if ring.any() else True
 
     def _detect(self, f: Frame) -> tuple[_Detection | None, list[DepthBlob]]:
@@ -516,9 +529,9 @@ class _Interceptor:
         if not det.success:
             self.detect_reasons.append(det.reason)
             return None, []
-        blobs = [b for b in det.candidates if self._usable(b, seen, arm)]
+        blobs = [b for b in det.candidates if self._usable(b, seen, arm, depth)]
         if not blobs:
-            self.detect_reasons.append("blobs only at the image border or the near end of the depth range")
+            self.detect_reasons.append("blobs only at the image border, the near end of the depth range or cut by the arm")
             return None, []
         return self._to_detection(f, blobs[0]), blobs
 
@@ -568,8 +581,9 @@ class _Interceptor:
     def _two_frame_velocity(self, d1: _Detection, d2: _Detection) -> np.ndarray:
         """The velocity at the second frame from two positions: ``(p_2 - p_1) / T`` is the mean
         velocity over the interval, the velocity at its middle; under gravity the velocity at
-        ``t_2`` is that plus ``g T / 2`` (exact for a ballistic path; the thesis' two-frame
-        method stops at the mean, a 0.16 m/s bias in v_z at 30 fps)."""
+        ``t_2`` is that plus ``g T / 2`` (exact without drag; the thesis' two-frame method stops
+        at the mean, a 0.16 m/s bias in v_z at 30 fps; the cup's drag, which neither term
+        models, leaves a few cm/s)."""
         dt = d2.t_s - d1.t_s
         return (d2.p_world - d1.p_world) / dt + 0.5 * self.gravity * dt
 

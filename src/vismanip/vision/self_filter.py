@@ -10,6 +10,10 @@ any extra spheres (the tool).
 
 Only the pixels given as candidates (the foreground) are back-projected, so the cost is that of
 the few thousand pixels in front of the background, not of the whole image.
+
+What it cannot tell apart: an object closer to the arm's surface than the padding loses those
+of its pixels (the side facing the arm). The caller decides what a blob next to removed pixels
+means (the interception skills treat it as cut and wait for the next frame).
 """
 
 from __future__ import annotations
@@ -70,6 +74,7 @@ def self_filter_mask(
         raise ValueError(f"self_filter_mask: padding_m must be >= 0 m, got {padding_m!r}")
     sel = np.isfinite(depth) & (depth > 0)
     if candidates is not None:
+        candidates = np.asarray(candidates, dtype=bool)
         if candidates.shape != depth.shape:
             raise ValueError(f"self_filter_mask: candidates {candidates.shape} and depth_m {depth.shape} differ in shape")
         sel &= candidates
