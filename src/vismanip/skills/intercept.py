@@ -213,8 +213,8 @@ class InterceptSkillConfig:
         it waits for the second frame (0: always move). At 0.4-0.6 m the first estimate's
         median speed error was 45 % (against 9-23 % farther), mostly the image motion of the
         unmeasured v_z. 0.6 m was chosen on the seed-0 campaign; with the final defaults it
-        adds 4 interceptions of 200 there (0.94 against 0.92) and 1 on seed 1 (0.955 against
-        0.95): a small gain, kept because the first estimates it discards are that poor.
+        adds 4 interceptions of 200 there (0.94 against 0.92) and 1 on seed 1 (0.95 against
+        0.945): a small gain, kept because the first estimates it discards are that poor.
     self_filter : remove the arm itself from the depth image before detection, once it has
         moved (its links as capsules from the joint reference at the frame's capture time, the
         paddle as a sphere; :func:`~vismanip.vision.self_filter.self_filter_mask`): a moving arm
