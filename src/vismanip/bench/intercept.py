@@ -77,13 +77,15 @@ import numpy as np
 from ..camera.pinhole import PinholeCamera
 from ..config import check_interval, check_nonnegative, check_positive, check_range, check_vector, from_dict
 from ..errors import ConfigError
+from ..robot.kinematics import fk, link_capsules
 from ..robot.models import get_robot
 from ..robot.models.crs_catalyst5 import WorkingVolume, crs_working_volume
 from ..planning.interception import time_to_reach
 from ..sim.camera import capture_schedule, intrinsics_of
 from ..sim.intercept_task import CupThrow, InterceptTask, ThrownCupConfig, backdrop_hook, cup_hook, volume_hook
-from ..sim.scene import camera_mount_T
+from ..sim.scene import PADDLE_RADIUS_M, PADDLE_THICKNESS_M, camera_mount_T
 from ..spatial import inv_T
+from ..vision.self_filter import distance_to_capsules
 
 __all__ = [
     "TABLE7_VELOCITIES_MPS",
@@ -284,36 +286,22 @@ def _step_backward(p1: np.ndarray, v1: np.ndarray, g: np.ndarray, k: float, dt: 
 def _arm_capsules(scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The arm at its start posture as capsules: segment ends (K, 3), (K, 3) and radii (K,),
     world frame, m (the pedestal, each link from its joint to the next, the paddle)."""
-    from ..robot.kinematics import link_frames
-
     robot = get_robot(scenario.robot.name)
     q = robot.q_home if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
     T_wb = np.eye(4)
     T_wb[:3, 3] = scenario.robot.base_position_m
-    frames = [T_wb @ T for T in link_frames(robot, q)]
-    a, b, r = [T_wb[:3, 3]], [T_wb[:3, 3] + [0, 0, robot.base_height]], [robot.base_radius]
-    for i, j in enumerate(robot.joints):
-        p0 = frames[i][:3, 3]
-        p1 = frames[i][:3, :3] @ robot.link_length(i) + p0
-        a.append(p0)
-        b.append(p1)
-        r.append(j.link_radius)
-    a.append(frames[-1][:3, 3])
-    b.append(frames[-1][:3, 3] + frames[-1][:3, 2] * 0.011)
-    r.append(0.05)  # the paddle
+    T_we = T_wb @ fk(robot, q)
+    caps = [(T_wb[:3, 3], T_wb[:3, 3] + [0, 0, robot.base_height], robot.base_radius)]
+    caps += link_capsules(robot, q, T_wb)
+    # the paddle: its disc along the tool axis, its thickness and 1 mm
+    caps.append((T_we[:3, 3], T_we[:3, 3] + T_we[:3, 2] * (PADDLE_THICKNESS_M + 0.001), PADDLE_RADIUS_M))
+    a, b, r = zip(*caps)
     return np.array(a), np.array(b), np.array(r)
 
 
 def _near_capsules(P: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -> np.ndarray:
     """(N, T) whether points P (N, T, 3) are within r of any segment a-b (m)."""
-    near = np.zeros(P.shape[:2], dtype=bool)
-    for ak, bk, rk in zip(a, b, r):
-        d = bk - ak
-        L2 = float(d @ d)
-        t = np.clip(((P - ak) @ d) / L2, 0.0, 1.0) if L2 > 0 else np.zeros(P.shape[:2])
-        q = ak + t[..., None] * d
-        near |= np.sum((P - q) ** 2, axis=-1) < rk * rk
-    return near
+    return distance_to_capsules(P.reshape(-1, 3), list(zip(a, b, r))).reshape(P.shape[:2]) < 0.0
 
 
 def _random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
