@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass, field
+from enum import StrEnum
 from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, Sequence, runtime_checkable
 
 import numpy as np
@@ -24,6 +25,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from .robot.spec import RobotSpec
 
 __all__ = [
+    "ReportKey",
     "Frame",
     "ArmState",
     "JointCommand",
@@ -182,6 +184,36 @@ class SkillContext:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     truth: Truth | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+
+
+class ReportKey(StrEnum):
+    """The keys of a skill's :meth:`Skill.report` that another layer reads (tasks, campaigns,
+    commands), named once here. A StrEnum: each key is its own string, so the report stays a
+    plain JSON dict and ``report[ReportKey.FAILURE_REASON] == report["failure_reason"]``."""
+
+    FAILURE_REASON = "failure_reason"  # why the skill gave up (a physical miss then carries it)
+    # catching
+    PREDICTIONS = "predictions"  # catch-point predictions against time (catch_analysis)
+    DETECTED = "detected"  # the detections the predictions used
+    T_CATCH_S = "t_catch_s"  # the planned catch time, s
+    USE_RADIUS = "use_radius"  # whether the estimator used the apparent radius
+    SERVO_ERROR_NORM = "servo_error_norm"  # |e_s| over the tracking phase
+    HISTORY = "history"  # catch-stereo: the image-plane history for its plots
+    JACOBIAN = "jacobian"  # catch-stereo: the estimated Jacobian, to score against the truth
+    # interception
+    FIRST_ESTIMATE = "first_estimate"  # the first velocity estimate (t_s, p, v)
+    BLUR = "blur"  # the motion-blur measurement of the first frame
+    FIRST_DETECTION_FRAME = "first_detection_frame"
+    PLANS = "plans"
+    T_MOTION_START_S = "t_motion_start_s"
+    T_FIRST_DETECTION_S = "t_first_detection_s"
+    T_DEADLINE_S = "t_deadline_s"
+    # tossing
+    PLAN = "plan"
+    TRACKING = "tracking"
+    CUP_ESTIMATE_WORLD = "cup_estimate_world"
+    CUP_VISION_WORLD = "cup_vision_world"
+    CUP_POSE_ESTIMATE_WORLD = "cup_pose_estimate_world"
 
 
 @runtime_checkable
