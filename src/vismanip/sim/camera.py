@@ -2,10 +2,11 @@
 
 Capture ``k`` of a camera is centred at ``t_k = start_s + exposure_s / 2 + k / rate_hz``
 (mid-exposure), rounded to the physics steps that are rendered: the frame's ``t_capture_s`` is
-the mean time of the rendered states, exact to the simulation. With ``exposure_subframes = K > 1`` the RGB image is the mean of K renders at
-``t_k - e/2 + (j + 1/2) e / K`` (sub-frame accumulation, the way exposure integrates light); the
-depth image is rendered once, without blur, at the sub-frame nearest ``t_k``. Render times are
-rounded to the physics step. The frame arrives at ``t_k + latency_s``; with probability
+the mean time of the rendered states, exact to the simulation. With
+``exposure_subframes = K > 1`` the RGB image is the mean of K renders at
+``t_k - e/2 + (j + 1/2) e / K`` (sub-frame accumulation, the way exposure integrates light);
+the depth image is rendered once, without blur, at the sub-frame nearest ``t_k``. Render times
+are rounded to the physics step. The frame arrives at ``t_k + latency_s``; with probability
 ``drop_probability`` it never arrives (and is not rendered).
 """
 
@@ -26,7 +27,12 @@ __all__ = ["SimCamera", "intrinsics_of", "capture_schedule"]
 
 
 def intrinsics_of(cfg: CameraConfig) -> PinholeCamera:
-    """The true intrinsics of a configured camera (what the renderer produces)."""
+    """The true intrinsics of a configured camera (what the renderer produces).
+
+    >>> cam = intrinsics_of(CameraConfig(width=640, height=480, fovy_deg=60.0))
+    >>> round(cam.fx, 3), cam.cx, cam.cy
+    (415.692, 319.5, 239.5)
+    """
     if cfg.fx > 0:
         fy = cfg.fy if cfg.fy > 0 else cfg.fx
         cx = cfg.cx if cfg.cx > 0 else (cfg.width - 1) / 2.0
@@ -37,7 +43,13 @@ def intrinsics_of(cfg: CameraConfig) -> PinholeCamera:
 
 def capture_schedule(cfg: CameraConfig, dt: float, k: int) -> tuple[float, list[int], int]:
     """Capture ``k`` of a camera (module doc): its frame time (the mean rendered time, s), the
-    physics steps rendered for the RGB image and the step rendered for the depth image."""
+    physics steps rendered for the RGB image and the step rendered for the depth image.
+
+    >>> cfg = CameraConfig(rate_hz=30.0, exposure_s=0.01, exposure_subframes=4)
+    >>> t, steps, depth_step = capture_schedule(cfg, 0.001, 1)  # 1 ms physics steps
+    >>> round(t, 4), steps, depth_step
+    (0.0385, [35, 37, 40, 42], 37)
+    """
     t_c = cfg.start_s + cfg.exposure_s / 2.0 + k / cfg.rate_hz
     K = cfg.exposure_subframes if cfg.exposure_s > 0 else 1
     if K == 1:
@@ -115,7 +127,7 @@ class SimCamera:
                 continue
             break
         t_frame, steps, depth_step = capture_schedule(c, self.dt, index)
-        self.pending.append(_Pending(index, t_frame, steps, depth_step))
+        self.pending.append(_Pending(index=index, t_capture=t_frame, render_steps=steps, depth_step=depth_step))
 
     def on_step(self, step: int, data, renderer) -> list[Frame]:
         """Called after physics step ``step`` (time ``step * dt``); returns completed frames."""

@@ -132,85 +132,108 @@ def gripper_hook(robot: RobotSpec, config: GripperConfig | None = None) -> Calla
         last = spec.body(f"link{robot.n}")
         if last is None:
             raise ValueError(f"gripper_hook: the scene has no body 'link{robot.n}' (last link of {robot.name})")
-        ox, oy, oz = cfg.finger_origin_m
-        if cfg.impratio > 0:
-            spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-            spec.option.impratio = cfg.impratio
-        if cfg.solref[0] > 0 and cfg.solref[0] < 2.0 * spec.option.timestep - 1e-12:
-            # MuJoCo raises time constants below two steps to two steps ("refsafe"); the pads
-            # ask for less on purpose (stable at one step for this light ball; the creep of a
-            # held ball is proportional to it). Other contacts of the lab use longer constants
-            # or direct (negative) stiffness, which refsafe does not touch.
-            spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_REFSAFE
+        _set_grip_options(spec, cfg)
         # the last link's capsule would run through a held ball: end it at the fingers' root
         g = spec.geom(f"link{robot.n}_geom")
         if g is not None and g.type == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            g.fromto = [0.0, 0.0, 0.0, ox - 0.01, 0.0, 0.0]
-        palm = last.add_geom()
-        palm.name = "gripper_palm"
-        palm.type = mujoco.mjtGeom.mjGEOM_BOX
-        palm.size = [0.006, oy + cfg.pad_thickness_m, cfg.pad_height_m / 2.0]
-        palm.pos = [ox - 0.006, 0.0, oz]
-        palm.rgba = cfg.rgba
-        palm.mass = 0.0
-        palm.contype, palm.conaffinity = CONTACT["arm"]
-        lo, hi = cfg.travel_m
-        t = cfg.pad_thickness_m
+            g.fromto = [0.0, 0.0, 0.0, cfg.finger_origin_m[0] - 0.01, 0.0, 0.0]
+        _add_palm(last, cfg)
         for side, sign in (("left", 1.0), ("right", -1.0)):
-            f = last.add_body()
-            f.name = f"gripper_{side}_finger"
-            f.pos = [ox, sign * oy, oz]
-            f.explicitinertial = True
-            f.mass = cfg.finger_mass_kg
-            f.ipos = [cfg.pad_length_m / 2.0, sign * (t / 2.0 - 0.001), 0.0]
-            f.iquat = [1.0, 0.0, 0.0, 0.0]
-            m = cfg.finger_mass_kg
-            f.inertia = [m * (cfg.pad_height_m**2 + t**2) / 12, m * (cfg.pad_length_m**2 + cfg.pad_height_m**2) / 12,
-                         m * (cfg.pad_length_m**2 + t**2) / 12]
-            j = f.add_joint()
-            j.name = f"gripper_{side}"
-            j.type = mujoco.mjtJoint.mjJNT_SLIDE
-            j.axis = [0.0, sign, 0.0]
-            j.range = [lo, hi]
-            j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-            j.damping = [cfg.damping, 0.0, 0.0]
-            pad = f.add_geom()
-            pad.name = f"gripper_{side}_pad"
-            pad.type = mujoco.mjtGeom.mjGEOM_BOX
-            pad.size = [cfg.pad_length_m / 2.0, t / 2.0, cfg.pad_height_m / 2.0]
-            # inner face at y = sign * (oy - 0.001) in the link at q = 0
-            pad.pos = [cfg.pad_length_m / 2.0, sign * (t / 2.0 - 0.001), 0.0]
-            pad.rgba = cfg.rgba
-            pad.friction = [cfg.friction, 0.005, 0.0001]
-            pad.solref = list(cfg.solref)
-            pad.solimp = [*cfg.solimp, 0.5, 2.0]
-            pad.condim = 4
-            pad.priority = 2
-            pad.contype, pad.conaffinity = CONTACT["arm"]
-        eq = spec.add_equality()
-        eq.name = "gripper_coupling"
-        eq.type = mujoco.mjtEq.mjEQ_JOINT
-        eq.name1 = "gripper_right"
-        eq.name2 = "gripper_left"
-        eq.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]
-        ten = spec.add_tendon()
-        ten.name = "gripper_opening"
-        ten.wrap_joint("gripper_left", 0.5)
-        ten.wrap_joint("gripper_right", 0.5)
-        act = spec.add_actuator()
-        act.name = GRIPPER_ACTUATOR
-        act.target = "gripper_opening"
-        act.trntype = mujoco.mjtTrn.mjTRN_TENDON
-        act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
-        act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
-        act.gainprm[0] = cfg.kp
-        act.biasprm[:3] = [0.0, -cfg.kp, 0.0]
-        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.ctrlrange = [lo, hi]
-        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
-        act.forcerange = [-50.0, 50.0]
+            _add_finger(last, cfg, side, sign)
+        _add_finger_drive(spec, cfg)
 
     return hook
+
+
+def _set_grip_options(spec: mujoco.MjSpec, cfg: GripperConfig) -> None:
+    """Elliptic friction cones with ``cfg.impratio``; let the pads' short time constant through."""
+    if cfg.impratio > 0:
+        spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec.option.impratio = cfg.impratio
+    if cfg.solref[0] > 0 and cfg.solref[0] < 2.0 * spec.option.timestep - 1e-12:
+        # MuJoCo raises time constants below two steps to two steps ("refsafe"); the pads
+        # ask for less on purpose (stable at one step for this light ball; the creep of a
+        # held ball is proportional to it). Other contacts of the lab use longer constants
+        # or direct (negative) stiffness, which refsafe does not touch.
+        spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_REFSAFE
+
+
+def _add_palm(last, cfg: GripperConfig) -> None:
+    """The palm: a massless box behind the fingers' origins, in the arm's contact group."""
+    ox, oy, oz = cfg.finger_origin_m
+    palm = last.add_geom()
+    palm.name = "gripper_palm"
+    palm.type = mujoco.mjtGeom.mjGEOM_BOX
+    palm.size = [0.006, oy + cfg.pad_thickness_m, cfg.pad_height_m / 2.0]
+    palm.pos = [ox - 0.006, 0.0, oz]
+    palm.rgba = cfg.rgba
+    palm.mass = 0.0
+    palm.contype, palm.conaffinity = CONTACT["arm"]
+
+
+def _add_finger(last, cfg: GripperConfig, side: str, sign: float) -> None:
+    """One finger (``side`` "left" along +y, sign +1; "right" along -y, sign -1): a body on a
+    slide joint with the configured travel, carrying its pad."""
+    ox, oy, oz = cfg.finger_origin_m
+    lo, hi = cfg.travel_m
+    t = cfg.pad_thickness_m
+    f = last.add_body()
+    f.name = f"gripper_{side}_finger"
+    f.pos = [ox, sign * oy, oz]
+    f.explicitinertial = True
+    f.mass = cfg.finger_mass_kg
+    f.ipos = [cfg.pad_length_m / 2.0, sign * (t / 2.0 - 0.001), 0.0]
+    f.iquat = [1.0, 0.0, 0.0, 0.0]
+    m = cfg.finger_mass_kg
+    f.inertia = [m * (cfg.pad_height_m**2 + t**2) / 12, m * (cfg.pad_length_m**2 + cfg.pad_height_m**2) / 12,
+                 m * (cfg.pad_length_m**2 + t**2) / 12]
+    j = f.add_joint()
+    j.name = f"gripper_{side}"
+    j.type = mujoco.mjtJoint.mjJNT_SLIDE
+    j.axis = [0.0, sign, 0.0]
+    j.range = [lo, hi]
+    j.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    j.damping = [cfg.damping, 0.0, 0.0]
+    pad = f.add_geom()
+    pad.name = f"gripper_{side}_pad"
+    pad.type = mujoco.mjtGeom.mjGEOM_BOX
+    pad.size = [cfg.pad_length_m / 2.0, t / 2.0, cfg.pad_height_m / 2.0]
+    # inner face at y = sign * (oy - 0.001) in the link at q = 0
+    pad.pos = [cfg.pad_length_m / 2.0, sign * (t / 2.0 - 0.001), 0.0]
+    pad.rgba = cfg.rgba
+    pad.friction = [cfg.friction, 0.005, 0.0001]
+    pad.solref = list(cfg.solref)
+    pad.solimp = [*cfg.solimp, 0.5, 2.0]
+    pad.condim = 4
+    pad.priority = 2
+    pad.contype, pad.conaffinity = CONTACT["arm"]
+
+
+def _add_finger_drive(spec: mujoco.MjSpec, cfg: GripperConfig) -> None:
+    """The fingers' coupling (an equality), the opening tendon and the position actuator on it."""
+    lo, hi = cfg.travel_m
+    eq = spec.add_equality()
+    eq.name = "gripper_coupling"
+    eq.type = mujoco.mjtEq.mjEQ_JOINT
+    eq.name1 = "gripper_right"
+    eq.name2 = "gripper_left"
+    eq.data[:5] = [0.0, 1.0, 0.0, 0.0, 0.0]
+    ten = spec.add_tendon()
+    ten.name = "gripper_opening"
+    ten.wrap_joint("gripper_left", 0.5)
+    ten.wrap_joint("gripper_right", 0.5)
+    act = spec.add_actuator()
+    act.name = GRIPPER_ACTUATOR
+    act.target = "gripper_opening"
+    act.trntype = mujoco.mjtTrn.mjTRN_TENDON
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.gainprm[0] = cfg.kp
+    act.biasprm[:3] = [0.0, -cfg.kp, 0.0]
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.ctrlrange = [lo, hi]
+    act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.forcerange = [-50.0, 50.0]
 
 
 def grasp_ball(world, config: GripperConfig | None = None, settle_steps: int = 0) -> None:

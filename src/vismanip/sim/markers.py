@@ -2,7 +2,9 @@
 
 A marker has no contact (contype = conaffinity = 0) and no mass (the lab's bodies carry
 explicit inertials), so it changes only what the cameras see. Used by the stereo catching
-scenario (issue 6) for the head and wrist markers that the skill reads out by colour.
+scenario for the arm's head and wrist markers, whose image coordinates the skill reads out by
+colour (the just-in-time visual servoing paper, papers/002, section II.A: "read out image
+coordinates of the ball, and head and wrist of the robot arm").
 """
 
 from __future__ import annotations

@@ -84,7 +84,7 @@ def cup_tool_info(cup: CupConfig) -> tuple[np.ndarray, ToolInfo]:
     """``T_ee_tool`` of the cup (opening centre, +z out of the cup) and its ToolInfo."""
     T_ee_base = make_T(rpy_to_R(*np.radians(cup.mount_rpy_deg)), cup.offset_m)
     T = T_ee_base @ make_T(t=[0.0, 0.0, cup.bottom_thickness_m + cup.inner_depth_m])
-    return T, ToolInfo("cup", T, cup.inner_radius_m, cup.inner_depth_m)
+    return T, ToolInfo(kind="cup", T_ee_tool=T, inner_radius_m=cup.inner_radius_m, depth_m=cup.inner_depth_m)
 
 
 def _add_cup(body, cup: CupConfig, T_ee_in_body: np.ndarray) -> np.ndarray:
@@ -132,7 +132,8 @@ def _add_cup(body, cup: CupConfig, T_ee_in_body: np.ndarray) -> np.ndarray:
     return T_ee_tool
 
 
-#: the interception paddle: a light disc, diameter 10 cm (issue 4), 1 cm thick
+#: the interception paddle: a light disc, diameter 10 cm, 1 cm thick (the lab's stand-in for the
+#: end effector that meets the thrown cup in the CRS Catalyst-5 thesis, papers/004)
 PADDLE_RADIUS_M = 0.05
 PADDLE_THICKNESS_M = 0.01
 
@@ -178,8 +179,8 @@ def _add_camera(parent, cam: CameraConfig, T_parent_cam: np.ndarray) -> None:
         c.fovy = cam.fovy_deg
 
 
-def build_scene(parts: SceneParts) -> LabScene:
-    """Compile the lab model described by ``parts``."""
+def _new_spec(parts: SceneParts) -> mujoco.MjSpec:
+    """An empty spec with the lab's name, compiler settings, physics options and visual defaults."""
     spec = mujoco.MjSpec()
     spec.modelname = f"vismanip_lab_{parts.robot.name}"
     spec.compiler.degree = False  # joint ranges in rad (camera fovy is always degrees)
@@ -191,6 +192,12 @@ def build_scene(parts: SceneParts) -> LabScene:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     # ball impacts need a few more solver iterations than resting contacts
     spec.option.iterations = 50
+    _set_visual_defaults(spec, parts)
+    return spec
+
+
+def _set_visual_defaults(spec: mujoco.MjSpec, parts: SceneParts) -> None:
+    """Offscreen buffer size, render quality, headlight, near plane and extent."""
     w = max([c.width for c in parts.cameras] + [parts.render.observer_width, 640])
     h = max([c.height for c in parts.cameras] + [parts.render.observer_height, 480])
     spec.visual.global_.offwidth = w
@@ -208,6 +215,9 @@ def build_scene(parts: SceneParts) -> LabScene:
     spec.visual.map.znear = 0.005
     spec.stat.extent = 3.0
 
+
+def _add_room(spec: mujoco.MjSpec, render: RenderConfig) -> None:
+    """The checkered floor, the backdrop walls and ceiling, and the sun light."""
     world = spec.worldbody
     # floor with a checker texture (gives images some structure)
     tex = spec.add_texture()
@@ -249,11 +259,20 @@ def build_scene(parts: SceneParts) -> LabScene:
     light.pos = [1.0, -0.5, 4.0]
     light.dir = [-0.1, 0.1, -1.0]
     light.diffuse = [0.6, 0.6, 0.6]
-    light.castshadow = not parts.render.fast
+    light.castshadow = not render.fast
 
-    # ------------------------------------------------------------------ the arm
-    rc = parts.robot_config
-    robot = parts.robot
+
+@dataclass
+class _Arm:
+    """What :func:`_add_arm` built: the base pose, the last link's body and the link names."""
+
+    T_world_base: np.ndarray
+    last: object  # mujoco.MjsBody of the last link
+    link_body_names: list[str]
+
+
+def _add_arm(world, robot: RobotSpec, rc: RobotConfig) -> _Arm:
+    """The arm of ``robot`` on its pedestal at the configured base pose (module doc)."""
     T_world_base = make_T(rotz(math.radians(rc.base_yaw_deg)), rc.base_position_m)
     base = world.add_body()
     base.name = "base"
@@ -278,71 +297,86 @@ def build_scene(parts: SceneParts) -> LabScene:
 
     parent = base
     link_names = []
-    for i, joint in enumerate(robot.joints):
-        body = parent.add_body()
-        body.name = f"link{i + 1}"
-        link_names.append(body.name)
-        # MuJoCo's body frame at q is (placement) @ (motion by q about the joint axis at the
-        # body origin). A q offset (DH theta) is a constant part of the motion along the same
-        # axis, so it folds into the placement: body pose = T_prev_joint @ motion(offset).
-        _pose(body, joint.T_prev_joint @ joint_motion(joint, 0.0))
-        jt = body.add_joint()
-        jt.name = joint.name
-        jt.type = mujoco.mjtJoint.mjJNT_HINGE if joint.kind == "revolute" else mujoco.mjtJoint.mjJNT_SLIDE
-        jt.axis = joint.axis
-        jt.range = [joint.q_min, joint.q_max]
-        jt.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-        link = body
-        d = robot.link_length(i)
-        g = link.add_geom()
-        g.name = f"link{i + 1}_geom"
-        _set_contact(g, "arm")
-        g.rgba = ARM_RGBA
-        g.mass = 0.0
-        L = float(np.linalg.norm(d))
-        if L > 1e-6:
-            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-            g.fromto = [0.0, 0.0, 0.0, *d]
-            g.size = [joint.link_radius * 0.8, 0.0, 0.0]
-        else:
-            g.type = mujoco.mjtGeom.mjGEOM_SPHERE
-            g.size = [joint.link_radius, 0.0, 0.0]
-        jg = link.add_geom()
-        jg.name = f"joint{i + 1}_geom"
-        jg.type = mujoco.mjtGeom.mjGEOM_CYLINDER
-        jg.size = [joint.link_radius, joint.link_radius * 0.9, 0.0]
-        _pose(jg, make_T(np.eye(3) if abs(joint.axis[2]) > 0.99 else _axis_R(joint.axis)))
-        jg.rgba = JOINT_RGBA
-        jg.mass = 0.0
-        _set_contact(jg, "none")
-        link.explicitinertial = True
-        link.mass = joint.mass
-        link.ipos = robot.link_com(i)
-        link.inertia = robot.link_inertia(i)
-        link.iquat = [1.0, 0.0, 0.0, 0.0]
-        parent = link
+    for i in range(robot.n):
+        parent = _add_link(parent, robot, i)
+        link_names.append(parent.name)
+    return _Arm(T_world_base=T_world_base, last=parent, link_body_names=link_names)
 
-    last = parent
+
+def _add_link(parent, robot: RobotSpec, i: int):
+    """Link ``i + 1``: its body, joint, capsule (or sphere), joint cylinder and inertial."""
+    joint = robot.joints[i]
+    link = parent.add_body()
+    link.name = f"link{i + 1}"
+    # MuJoCo's body frame at q is (placement) @ (motion by q about the joint axis at the
+    # body origin). A q offset (DH theta) is a constant part of the motion along the same
+    # axis, so it folds into the placement: body pose = T_prev_joint @ motion(offset).
+    _pose(link, joint.T_prev_joint @ joint_motion(joint, 0.0))
+    jt = link.add_joint()
+    jt.name = joint.name
+    jt.type = mujoco.mjtJoint.mjJNT_HINGE if joint.kind == "revolute" else mujoco.mjtJoint.mjJNT_SLIDE
+    jt.axis = joint.axis
+    jt.range = [joint.q_min, joint.q_max]
+    jt.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+    d = robot.link_length(i)
+    g = link.add_geom()
+    g.name = f"link{i + 1}_geom"
+    _set_contact(g, "arm")
+    g.rgba = ARM_RGBA
+    g.mass = 0.0
+    L = float(np.linalg.norm(d))
+    if L > 1e-6:
+        g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        g.fromto = [0.0, 0.0, 0.0, *d]
+        g.size = [joint.link_radius * 0.8, 0.0, 0.0]
+    else:
+        g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        g.size = [joint.link_radius, 0.0, 0.0]
+    jg = link.add_geom()
+    jg.name = f"joint{i + 1}_geom"
+    jg.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+    jg.size = [joint.link_radius, joint.link_radius * 0.9, 0.0]
+    _pose(jg, make_T(np.eye(3) if abs(joint.axis[2]) > 0.99 else _axis_R(joint.axis)))
+    jg.rgba = JOINT_RGBA
+    jg.mass = 0.0
+    _set_contact(jg, "none")
+    link.explicitinertial = True
+    link.mass = joint.mass
+    link.ipos = robot.link_com(i)
+    link.inertia = robot.link_inertia(i)
+    link.iquat = [1.0, 0.0, 0.0, 0.0]
+    return link
+
+
+def _add_tool(last, parts: SceneParts) -> np.ndarray | None:
+    """The ee site, the configured tool (cup, paddle or none) and its site; returns T_ee_tool."""
+    robot, tool = parts.robot, parts.robot_config.tool
     site = last.add_site()
     site.name = "ee"
     _pose(site, robot.T_last_ee)
 
     T_ee_tool = None
-    if rc.tool == "cup":
+    if tool == "cup":
         T_ee_tool = _add_cup(last, parts.cup, robot.T_last_ee)
-    elif rc.tool == "paddle":
+    elif tool == "paddle":
         T_ee_tool = _add_paddle(last, robot.T_last_ee)
     if T_ee_tool is not None:
         ts = last.add_site()
         ts.name = "tool"
         _pose(ts, robot.T_last_ee @ T_ee_tool)
-    # the tool's mass goes into the last link's inertial (MuJoCo ignores geom masses when the
-    # body has an explicit inertial); approximate the tool as a point mass at its centre.
-    if rc.tool == "cup":
+    _add_tool_mass(last, parts, T_ee_tool)
+    return T_ee_tool
+
+
+def _add_tool_mass(last, parts: SceneParts, T_ee_tool: np.ndarray | None) -> None:
+    """Fold the tool's mass into the last link's inertial (MuJoCo ignores geom masses when the
+    body has an explicit inertial), the tool approximated as a point mass at its centre."""
+    robot, tool = parts.robot, parts.robot_config.tool
+    if tool == "cup":
         m_tool = parts.cup.mass_kg
         T_last_tool = robot.T_last_ee @ T_ee_tool
         p_tool = T_last_tool[:3, 3] - T_last_tool[:3, 2] * (parts.cup.inner_depth_m / 2)
-    elif rc.tool == "paddle":
+    elif tool == "paddle":
         m_tool, p_tool = 0.1, robot.T_last_ee[:3, 3]
     else:
         m_tool, p_tool = 0.0, np.zeros(3)
@@ -353,50 +387,57 @@ def build_scene(parts: SceneParts) -> LabScene:
         last.ipos = com
         last.inertia = np.asarray(last.inertia) + m_tool * 0.04**2
 
-    # ------------------------------------------------------------------ cameras
+
+def _add_cameras(world, last, parts: SceneParts) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The configured cameras, on the last link ("hand") or in the world; returns
+    (T_ee_cams, T_world_cams) keyed by camera name."""
     T_ee_cams: dict[str, np.ndarray] = {}
     T_world_cams: dict[str, np.ndarray] = {}
     for cam in parts.cameras:
         T = camera_mount_T(cam)
         if cam.mount == "hand":
-            _add_camera(last, cam, robot.T_last_ee @ T)
+            _add_camera(last, cam, parts.robot.T_last_ee @ T)
             T_ee_cams[cam.name] = T
         else:
             _add_camera(world, cam, T)
             T_world_cams[cam.name] = T
+    return T_ee_cams, T_world_cams
+
+
+def _add_observer(world, parts: SceneParts) -> None:
+    """The "observer" camera (videos): at ``observer_eye_m``, looking at ``observer_target_m``."""
     obs = world.add_camera()
     obs.name = "observer"
     eye = np.asarray(parts.observer_eye_m)
     _pose(obs, make_T(look_at_R(eye, np.asarray(parts.observer_target_m)), eye) @ T_CAM_MJCAM)
     obs.fovy = 50.0
 
-    # ------------------------------------------------------------------ the ball
-    if parts.ball is not None:
-        b = parts.ball
-        ball = world.add_body()
-        ball.name = "ball"
-        ball.pos = [2.0, 0.0, 1.0]
-        fj = ball.add_freejoint()
-        fj.name = "ball_free"
-        bg = ball.add_geom()
-        bg.name = "ball_geom"
-        bg.type = mujoco.mjtGeom.mjGEOM_SPHERE
-        bg.size = [b.radius_m, 0.0, 0.0]
-        bg.rgba = b.rgba
-        bg.friction = [b.friction, 0.005, 0.0001]
-        bg.condim = 4
-        _set_contact(bg, "ball")
-        ball.explicitinertial = True
-        ball.ipos = [0.0, 0.0, 0.0]  # (MjSpec does not default it to the body origin)
-        ball.iquat = [1.0, 0.0, 0.0, 0.0]
-        ball.mass = b.mass_kg
-        i_shell = 2.0 / 3.0 * b.mass_kg * b.radius_m**2  # thin spherical shell
-        ball.inertia = [i_shell, i_shell, i_shell]
 
-    for hook in parts.hooks:
-        hook(spec)
+def _add_ball(world, b: BallConfig) -> None:
+    """The ball: a free body with a sphere geom and a thin spherical shell's inertia."""
+    ball = world.add_body()
+    ball.name = "ball"
+    ball.pos = [2.0, 0.0, 1.0]
+    fj = ball.add_freejoint()
+    fj.name = "ball_free"
+    bg = ball.add_geom()
+    bg.name = "ball_geom"
+    bg.type = mujoco.mjtGeom.mjGEOM_SPHERE
+    bg.size = [b.radius_m, 0.0, 0.0]
+    bg.rgba = b.rgba
+    bg.friction = [b.friction, 0.005, 0.0001]
+    bg.condim = 4
+    _set_contact(bg, "ball")
+    ball.explicitinertial = True
+    ball.ipos = [0.0, 0.0, 0.0]  # (MjSpec does not default it to the body origin)
+    ball.iquat = [1.0, 0.0, 0.0, 0.0]
+    ball.mass = b.mass_kg
+    i_shell = 2.0 / 3.0 * b.mass_kg * b.radius_m**2  # thin spherical shell
+    ball.inertia = [i_shell, i_shell, i_shell]
 
-    # torque motors, one per arm joint
+
+def _add_motors(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
+    """Torque motors, one per arm joint, limited to the spec's torques where they are finite."""
     for joint in robot.joints:
         act = spec.add_actuator()
         act.name = f"motor_{joint.name}"
@@ -407,16 +448,38 @@ def build_scene(parts: SceneParts) -> LabScene:
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
             act.ctrlrange = [-joint.torque_max, joint.torque_max]
 
+
+def build_scene(parts: SceneParts) -> LabScene:
+    """Compile the lab model described by ``parts``.
+
+    The steps, in the order their elements appear in the model: options and visual defaults,
+    the room (floor, backdrop, light), the arm from its RobotSpec, the tool, the cameras and the
+    observer, the ball, the scene hooks (which may change anything added before them), and the
+    arm's torque motors.
+    """
+    spec = _new_spec(parts)
+    _add_room(spec, parts.render)
+    world = spec.worldbody
+    arm = _add_arm(world, parts.robot, parts.robot_config)
+    T_ee_tool = _add_tool(arm.last, parts)
+    T_ee_cams, T_world_cams = _add_cameras(world, arm.last, parts)
+    _add_observer(world, parts)
+    if parts.ball is not None:
+        _add_ball(world, parts.ball)
+    for hook in parts.hooks:
+        hook(spec)
+    _add_motors(spec, parts.robot)
+
     model = spec.compile()
     return LabScene(
         model=model,
         parts=parts,
-        T_world_base=T_world_base,
+        T_world_base=arm.T_world_base,
         T_ee_tool=T_ee_tool,
         T_ee_cams=T_ee_cams,
         T_world_cams=T_world_cams,
-        joint_names=robot.joint_names,
-        link_body_names=link_names,
+        joint_names=parts.robot.joint_names,
+        link_body_names=arm.link_body_names,
         spec=spec,
     )
 

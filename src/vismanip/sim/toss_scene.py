@@ -74,6 +74,12 @@ def restitution_solref(restitution: float, natural_frequency_rad_s: float = 300.
     the linear oscillator's ``exp(-pi zeta / sqrt(1 - zeta^2))`` (which would give 0.48 for a
     requested 0.4; measured in the lab: tests/sim/test_toss_scene.py). Restitutions below
     about 0.14 (the critically damped contact's) give the critically damped contact.
+
+    >>> k, b = restitution_solref(0.8, 500.0)
+    >>> k, round(b, 2)
+    (-250000.0, -74.36)
+    >>> restitution_solref(0.1)  # below the critically damped contact's: zeta = 1
+    (-90000.0, -600.0)
     """
     check_range("restitution", restitution, 0.0, 0.99)
     check_positive("natural_frequency_rad_s", natural_frequency_rad_s)

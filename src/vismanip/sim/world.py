@@ -164,7 +164,7 @@ class World:
 
     def arm_state(self) -> ArmState:
         """Measured joint positions and velocities (what the robot's encoders report)."""
-        return ArmState(self.time, self.data.qpos[self._qadr].copy(), self.data.qvel[self._dadr].copy())
+        return ArmState(t_s=self.time, q=self.data.qpos[self._qadr].copy(), qd=self.data.qvel[self._dadr].copy())
 
     def ball_state(self) -> tuple[np.ndarray, np.ndarray]:
         """True ball position (3,) and linear velocity (3,) in the world, m and m/s."""
