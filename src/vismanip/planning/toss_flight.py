@@ -1,0 +1,173 @@
+"""The ball's flight from a release to the cup, with drag: scoring the entry, shooting the speed.
+
+:func:`flight_to_cup` flies any release state through
+:class:`~vismanip.estimation.ballistics.BallisticModel` (quadratic drag) and scores how it
+meets the cup's opening; :func:`shoot_speed` finds the release speed along a given direction
+whose flight passes through the centre of the opening on its way down (used by
+:func:`vismanip.planning.toss.plan_toss_drag`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.optimize
+
+from ..estimation.ballistics import BallisticModel
+
+__all__ = ["CupEntry", "flight_to_cup", "shoot_speed"]
+
+
+# ---------------------------------------------------------------------------- flight and cup
+@dataclass(frozen=True)
+class CupEntry:
+    """How a flight meets the cup.
+
+    ``entered``: the ball's centre crosses the rim plane downwards within ``cup_radius -
+    ball_radius`` of the cup axis without coming within a ball radius of the rim circle
+    first. ``crossing`` (3,) world point where the centre crosses the rim plane going down
+    (NaN if it never does), ``t_crossing_s`` its time after release, ``miss_m`` its horizontal
+    distance from the cup axis, ``miss_along_m`` / ``miss_across_m`` that miss along and
+    across the horizontal direction of flight (negative along = short), ``rim_clearance_m``
+    the smallest distance of the ball's surface to the rim circle until the ball is a radius
+    below the rim plane (negative: contact), ``descent_angle_rad`` at the crossing, and
+    ``reason`` when not entered.
+    """
+
+    entered: bool
+    crossing: np.ndarray
+    t_crossing_s: float
+    miss_m: float
+    miss_along_m: float
+    miss_across_m: float
+    rim_clearance_m: float
+    descent_angle_rad: float
+    reason: str = ""
+
+
+def flight_to_cup(
+    model: BallisticModel,
+    p0: np.ndarray,
+    v0: np.ndarray,
+    cup_center: np.ndarray,
+    cup_radius_m: float = 0.045,
+    ball_radius_m: float = 0.02,
+    horizon_s: float = 3.0,
+    sample_s: float = 0.002,
+) -> CupEntry:
+    """Fly the ball from (p0, v0) (world, m and m/s, z up) and score its entry into the cup
+    whose opening (rim circle) is centred at ``cup_center`` (3,) m with radius ``cup_radius_m``."""
+    p0 = np.asarray(p0, dtype=float)
+    v0 = np.asarray(v0, dtype=float)
+    c = np.asarray(cup_center, dtype=float)
+    for name, vec in (("p0", p0), ("v0", v0), ("cup_center", c)):
+        if vec.shape != (3,):
+            raise ValueError(f"flight_to_cup: {name} must have shape (3,), got {vec.shape}")
+    # integrate a little past the drag-free time to the rim plane first (cheaper), then the
+    # whole horizon if the ball has not come down by then
+    g = max(-float(model.gravity[2]), 1e-9)
+    disc = v0[2] ** 2 + 2.0 * g * (p0[2] - c[2])
+    t_est = (v0[2] + math.sqrt(disc)) / g if disc >= 0 else horizon_s
+    for span in sorted({min(horizon_s, 1.5 * max(t_est, 0.0) + 0.2), horizon_s}):
+        ts = np.arange(0.0, span + sample_s, sample_s)
+        P, V = model.propagate(p0, v0, ts)
+        s = P[:, 2] - c[2]
+        down = np.where((s[:-1] > 0) & (s[1:] <= 0) & (V[1:, 2] < 0))[0]
+        below = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
+        if len(down) and np.any(below > down[0]):
+            break
+    nan3 = np.full(3, np.nan)
+    h = v0[:2] / max(np.linalg.norm(v0[:2]), 1e-12)
+    if len(down) == 0:
+        return CupEntry(False, nan3, math.nan, math.inf, math.nan, math.nan, math.nan, math.nan, "the ball never comes down through the rim plane")
+    i = int(down[0])
+    # refine the crossing inside the sample by integrating from sample i
+    lo, hi = 0.0, sample_s
+    pi_, vi_ = P[i], V[i]
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        pm, _vm = model.propagate(pi_, vi_, mid)
+        if pm[2] - c[2] > 0:
+            lo = mid
+        else:
+            hi = mid
+    t_c = float(ts[i] + 0.5 * (lo + hi))
+    pc, vc = model.propagate(pi_, vi_, 0.5 * (lo + hi))
+    d = pc[:2] - c[:2]
+    miss = float(np.linalg.norm(d))
+    along = float(d @ h)
+    across = float(h[0] * d[1] - h[1] * d[0])
+    # distance of the ball centre to the rim circle over the flight until a radius below the rim
+    upto = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
+    last = int(upto[upto > i][0]) if np.any(upto > i) else len(ts) - 1
+    rho = np.linalg.norm(P[: last + 1, :2] - c[:2], axis=1)
+    dist = np.sqrt((rho - cup_radius_m) ** 2 + (P[: last + 1, 2] - c[2]) ** 2)
+    clearance = float(np.min(dist) - ball_radius_m)
+    descent = float(math.atan2(-vc[2], np.linalg.norm(vc[:2])))
+    inside = miss <= cup_radius_m - ball_radius_m
+    entered = bool(inside and clearance > 0)
+    reason = ""
+    if clearance <= 0:
+        reason = f"touches the rim (clearance {clearance * 1000:.1f} mm)"
+    elif not inside:
+        reason = f"crosses the rim plane {miss * 1000:.1f} mm from the axis (opening allows {(cup_radius_m - ball_radius_m) * 1000:.1f} mm)"
+    return CupEntry(entered, pc, t_c, miss, along, across, clearance, descent, reason)
+
+
+def shoot_speed(
+    model: BallisticModel, p0: np.ndarray, d: np.ndarray, target: np.ndarray, s_guess: float, s_max: float
+) -> tuple[float, str]:
+    """Release speed s along unit direction d (3,) so that the ball's descending crossing of
+    the target's height is at the target (3,); returns (s, "") or (nan, reason)."""
+    h = (target[:2] - p0[:2]) / np.linalg.norm(target[:2] - p0[:2])
+    dist = float(np.linalg.norm(target[:2] - p0[:2]))
+    g = -float(model.gravity[2])
+
+    def miss(s: float) -> float:
+        v0 = s * d
+        # time to come back down through the target height, drag-free estimate for the horizon
+        disc = v0[2] ** 2 + 2 * g * (p0[2] - target[2])
+        if disc < 0:
+            return -dist  # never gets high enough: as short as possible
+        t_est = (v0[2] + math.sqrt(disc)) / g
+        ts = np.linspace(0.0, 1.5 * t_est + 0.05, 80)
+        P, V = model.propagate(p0, v0, ts)
+        z = P[:, 2] - target[2]
+        idx = np.where((z[:-1] > 0) & (z[1:] <= 0))[0]
+        if len(idx) == 0:
+            return -dist
+        i = int(idx[0])
+        f = z[i] / (z[i] - z[i + 1])
+        pc = P[i] + f * (P[i + 1] - P[i])
+        # refine with one short integration from the bracketing sample (secant on z)
+        tl, th_ = 0.0, ts[i + 1] - ts[i]
+        for _ in range(20):
+            tm = tl + (th_ - tl) * 0.5
+            pm, _ = model.propagate(P[i], V[i], tm)
+            if pm[2] - target[2] > 0:
+                tl = tm
+            else:
+                th_ = tm
+        pc, _ = model.propagate(P[i], V[i], 0.5 * (tl + th_))
+        return float((pc[:2] - p0[:2]) @ h - dist)
+
+    lo, hi = 0.5 * s_guess, s_guess
+    m_hi = miss(hi)
+    while m_hi < 0:
+        lo = hi
+        hi *= 1.15
+        if hi > s_max:
+            m_top = miss(s_max)
+            if m_top < 0:
+                return math.nan, f"cup too far with drag: even {s_max:.2f} m/s falls {-m_top * 1000:.0f} mm short"
+            hi = s_max
+            m_hi = m_top
+            break
+        m_hi = miss(hi)
+    if miss(lo) > 0:
+        lo = 0.05 * s_guess
+    s = scipy.optimize.brentq(miss, lo, hi, xtol=1e-6)
+    return float(s), ""
+
