@@ -9,8 +9,10 @@ import pytest
 from scipy.linalg import expm
 
 from vismanip.errors import ConfigError
+from vismanip.features.point import PointFeature
 from vismanip.servo.partitioned import (
     PartitionedGains,
+    ball_feature,
     dead_zone,
     gain_schedule,
     object_angular_velocity,
@@ -80,10 +82,31 @@ def test_law_gives_sdot_equal_K_tau_with_exact_estimates():
         p_o = np.array([*rng.uniform(-0.6, 0.6, 2), 1.0]) * rng.uniform(0.5, 4.0)
         pdot_o = rng.normal(size=3) * 3.0
         pdot_c = rng.normal(size=3)
-        cmd = rotational_law(p_o, pdot_o, pdot_c, G)
+        cmd = rotational_law(ball_feature(p_o), p_o, pdot_o, pdot_c, G)
         sdot = _sdot_numeric(p_o, pdot_o, pdot_c, cmd.omega)
         np.testing.assert_allclose(sdot, cmd.gain * cmd.tau, rtol=1e-6, atol=1e-6)
         np.testing.assert_allclose(cmd.e_s, -p_o[:2] / p_o[2])
+
+
+def test_law_takes_the_features_error_and_interaction():
+    # the measured s (not the projection of the estimate) gives e_s and L_so; the estimated
+    # depth gives L_sp: the law reads both from the feature (ViSP's error() / interaction())
+    p_o, pdot_o, pdot_c = np.array([0.3, -0.2, 2.5]), np.array([-2.0, 0.5, 1.0]), np.array([0.1, 0.2, 0.0])
+    s = np.array([0.1, -0.1])
+    f = ball_feature(p_o, s)
+    assert f.Z == p_o[2]
+    np.testing.assert_array_equal(f.s, s)
+    cmd = rotational_law(f, p_o, pdot_o, pdot_c, G)
+    np.testing.assert_array_equal(cmd.e_s, -f.error(np.zeros(2)))
+    L_sp, L_so = f.interaction_split()
+    omega_o = object_angular_velocity(p_o, pdot_o)
+    rel = pdot_c - pdot_o + skew(-p_o) @ omega_o
+    expected = np.linalg.pinv(L_so) @ (cmd.gain * cmd.tau - L_sp @ rel) + omega_o
+    np.testing.assert_array_equal(cmd.omega, expected)
+    # partitioned_twist builds the same feature from world quantities
+    T = np.eye(4)
+    out = partitioned_twist(T, np.zeros(3), np.zeros(3), p_o, pdot_o, G, s=s)
+    np.testing.assert_array_equal(out.rotational.e_s, cmd.e_s)
 
 
 def _simulate(p_ball0, v_ball0, c0, R0, v_cam_world, T=1.5, dt=1e-3, gains=G, feedforward=True, g=(0, 0, 0)):
@@ -97,7 +120,7 @@ def _simulate(p_ball0, v_ball0, c0, R0, v_cam_world, T=1.5, dt=1e-3, gains=G, fe
         p_o = R.T @ (p - c)
         pdot_o = R.T @ v
         pdot_c = R.T @ v_cam_world
-        cmd = rotational_law(p_o, pdot_o, pdot_c, gains, feedforward=feedforward)
+        cmd = rotational_law(ball_feature(p_o), p_o, pdot_o, pdot_c, gains, feedforward=feedforward)
         errs.append(np.linalg.norm(cmd.e_s))
         R = R @ expm(skew(cmd.omega) * dt)
         c = c + v_cam_world * dt
@@ -171,6 +194,10 @@ def test_gains_validation():
     with pytest.raises(ConfigError, match=r"PartitionedGains.K_p: expected 3 finite numbers"):
         PartitionedGains(K_p=(1.0, 2.0))
     with pytest.raises(ValueError, match=r"p_o_hat: expected the ball in front of the camera"):
-        rotational_law([0, 0, -1.0], np.zeros(3), np.zeros(3), G)
+        ball_feature([0, 0, -1.0])
+    with pytest.raises(ValueError, match=r"p_o_hat: expected the ball in front of the camera"):
+        rotational_law(PointFeature([0.0, 0.0], 1.0), [0, 0, -1.0], np.zeros(3), np.zeros(3), G)
+    with pytest.raises(ValueError, match=r"s: expected finite values"):
+        ball_feature([0, 0, 1.0], [np.nan, 0.0])
     with pytest.raises(ValueError, match=r"e_s: expected shape \(2,\)"):
         dead_zone([1.0, 2.0, 3.0], 0.1)

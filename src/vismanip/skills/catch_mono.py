@@ -42,15 +42,16 @@ from ..estimation.ballistic_fit import BallisticFitConfig, CatchPointPrediction
 from ..estimation.ballistic_linear import fit_rays_linear
 from ..estimation.ballistic_tracker import IncrementalBallisticEstimator
 from ..estimation.ballistics import BallisticModel
-from ..planning.catch import CatchPlannerConfig, replan_catch
+from ..planning.catch import CatchArm, CatchPlan, CatchPlannerConfig, JointReference, PredictedPath, ReplanSearch, replan_catch
 from ..planning.polynomial import quintic
 from ..robot.kinematics import fk
 from ..robot.redundancy import RedundancyGains, resolve_camera_twist
-from ..runtime import ArmState, Frame, JointCommand, SkillContext, StateHistory
+from ..runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext, StateHistory
 from ..servo.partitioned import PartitionedGains, partitioned_twist
 from ..spatial import inv_T
 from ..vision.ball_detector import BallDetector, BallDetectorConfig
 from .catch_motion import CatchMotion
+from .options import apply_options
 
 __all__ = ["MonoCatchConfig", "MonocularCatcher"]
 
@@ -108,6 +109,50 @@ class MonoCatchConfig:
     redundancy: RedundancyGains = field(default_factory=lambda: RedundancyGains(damping=0.01))
 
 
+@dataclass
+class _MonoState:
+    """What changes during an episode of ``catch-mono``, made new in one place
+    (:meth:`MonocularCatcher.reset`).
+
+    The three joint velocities, rad/s (n,):
+
+    - ``qd_track``: the tracking law's command, updated at the camera's rate (a frame came)
+      within half the acceleration limits over a camera period;
+    - ``qd_out``: the command sent each control cycle, moving toward ``qd_track`` within half
+      the acceleration limits over a control period;
+    - ``qd_meas_prev``: the measured joint velocity of the previous cycle (the acceleration
+      estimate that keeps the catch motion's trajectory generator on the arm while tracking).
+    """
+
+    qd_track: np.ndarray
+    qd_out: np.ndarray
+    qd_meas_prev: np.ndarray
+    started: bool = False
+    tracking: bool = False  # the tracking law has run at least once
+    baseline: Any = None  # the quintic of the camera's sideways baseline (slide 15)
+    plan: CatchPlan | None = None
+    last_plan_t: float = -np.inf
+    last_xy: np.ndarray | None = None  # the latest detection, normalised image coordinates
+    current: Any = None  # the estimate the skill acts on (see _make_estimate)
+    new_estimate: bool = False
+    failure_reason: str = ""
+    # records for the report
+    tracking_until_s: float | None = None
+    servo_errors: list[tuple[float, float]] = field(default_factory=list)  # (t, |e_s|) of the tracking law
+    predictions: list[dict[str, Any]] = field(default_factory=list)
+    detected: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t_capture, u, v, radius_px)
+    detections: int = 0
+    misses: int = 0
+    frame_times_ms: list[float] = field(default_factory=list)
+    compute_per_frame_ms: list[float] = field(default_factory=list)
+    period_compute: float = 0.0
+    period_open: bool = False
+
+    @classmethod
+    def at_rest(cls, n: int) -> _MonoState:
+        return cls(qd_track=np.zeros(n), qd_out=np.zeros(n), qd_meas_prev=np.zeros(n))
+
+
 class MonocularCatcher:
     """Skill ``catch-mono`` (see module doc)."""
 
@@ -115,16 +160,7 @@ class MonocularCatcher:
     uses_truth: ClassVar[bool] = False
 
     def __init__(self, config: MonoCatchConfig | None = None, planner: CatchPlannerConfig | None = None, **overrides) -> None:
-        cfg = config or MonoCatchConfig()
-        if overrides:
-            from dataclasses import fields
-
-            known = {f.name for f in fields(MonoCatchConfig)}
-            unknown = sorted(set(overrides) - known)
-            if unknown:
-                raise ValueError(f"catch-mono: unknown option {unknown[0]!r}; options: {', '.join(sorted(known))}")
-            cfg = replace(cfg, **overrides)
-        self.config = cfg
+        self.config = apply_options(self.name, config or MonoCatchConfig(), overrides)
         self.planner = planner or CatchPlannerConfig()
 
     # ------------------------------------------------------------------ setup
@@ -140,6 +176,7 @@ class MonocularCatcher:
         self.cam = hand[0]
         self.T_ee_cam = self.cam.T_ee_cam
         self.T_base_world = inv_T(context.T_world_base)
+        self.arm = CatchArm(context.robot, context.tool.T_ee_tool)
         c = self.config
         self.detector = BallDetector(self.cam.camera, BallDetectorConfig(ball_radius_m=context.ball.radius_m))
         model = BallisticModel(context.ball.drag_k if c.drag_in_model else 0.0, tuple(context.gravity))
@@ -149,42 +186,22 @@ class MonocularCatcher:
         self.estimator = IncrementalBallisticEstimator(model, fit, min_observations=c.min_observations)
         self.history = StateHistory()
         self.motion = CatchMotion(context.robot, context.tool.T_ee_tool, self.T_base_world[:3, :3], context.control_period_s)
-        self.started = False
-        self.plan = None
-        self.last_plan_t = -np.inf
-        self.last_xy: np.ndarray | None = None
-        self.baseline = None
-        self.qd_cmd = np.zeros(context.robot.n)
-        self.servo_errors: list[tuple[float, float]] = []  # (t, |e_s|) of the tracking law
-        self.tracking_until_s: float | None = None
-        self._track_cmd: JointCommand | None = None
-        self._current = None
-        self._qd_out = np.zeros(context.robot.n)
-        self._qd_prev = np.zeros(context.robot.n)
-        self.compute_per_frame_ms: list[float] = []
-        self._period_compute = 0.0
-        self._period_open = False
-        self.predictions: list[dict[str, Any]] = []
-        self.detected: list[tuple[float, float, float, float]] = []  # (t_capture, u, v, radius_px)
-        self.frame_times_ms: list[float] = []
-        self.detections = 0
-        self.misses = 0
-        self.failure_reason = ""
-        self._new_estimate = False
+        self.state = _MonoState.at_rest(context.robot.n)
 
     # ------------------------------------------------------------------ per frame
     def _on_frame(self, f: Frame) -> None:
         t0 = time.perf_counter()
         if f.rgb is None:
             return
+        st = self.state
         det = self.detector.detect(f.rgb, f.t_capture_s)
         if not det.found:
-            self.misses += 1
-            self.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
+            st.misses += 1
+            st.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
             return
-        self.detections += 1
-        self.last_xy = det.xy.copy()
-        self.detected.append((f.t_capture_s, float(det.uv[0]), float(det.uv[1]), float(det.radius_px)))
+        st.detections += 1
+        st.last_xy = det.xy.copy()
+        st.detected.append((f.t_capture_s, float(det.uv[0]), float(det.uv[1]), float(det.radius_px)))
         q_cap = self.history.q_at(f.t_capture_s)
         T_world_cam = self.ctx.T_world_base @ fk(self.ctx.robot, q_cap) @ self.T_ee_cam
         c = self.config
@@ -194,9 +211,9 @@ class MonocularCatcher:
             sigma_radius_px=c.sigma_radius_px if c.use_radius else None,
             update=c.nonlinear,  # the linear-only variant never runs the refinement
         )
-        self._current = self._make_estimate()
-        self._new_estimate = self._current is not None
-        self.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
+        st.current = self._make_estimate()
+        st.new_estimate = st.current is not None
+        st.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
 
     def _make_estimate(self):
         """The estimate the skill acts on: the nonlinear refinement (slide 17), or for the
@@ -221,98 +238,110 @@ class MonocularCatcher:
         if frames:
             self._close_frame_period()
         cmd = self._step(state, frames)
-        self._period_compute += time.thread_time() - t_start
+        self.state.period_compute += time.thread_time() - t_start
         return cmd
 
     def _close_frame_period(self) -> None:
         """Book the compute since the previous frame's arrival (detection, estimation, control
         cycles, re-planning) as that frame's cost."""
-        if self._period_open:
-            self.compute_per_frame_ms.append(1e3 * self._period_compute)
-        self._period_open = True
-        self._period_compute = 0.0
+        st = self.state
+        if st.period_open:
+            st.compute_per_frame_ms.append(1e3 * st.period_compute)
+        st.period_open = True
+        st.period_compute = 0.0
 
-    def _step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
-        self.history.append(state)
+    def _step(self, now: ArmState, frames: Sequence[Frame]) -> JointCommand:
+        st = self.state
+        self.history.append(now)
         # while tracking, the catch motion's trajectory generator follows the arm, so that the
         # switch to the catching path starts from the arm's actual state
-        if self.plan is None and self.started:
-            acc = (state.qd - self._qd_prev) / self.ctx.control_period_s
-            self.motion.otg.reset(state.q, state.qd, np.clip(acc, -self.ctx.robot.qdd_max, self.ctx.robot.qdd_max))
-        self._qd_prev = state.qd.copy()
-        if not self.started:
-            self.motion.reset(state.q)
-            self.started = True
-            T_wc = self.ctx.T_world_base @ fk(self.ctx.robot, state.q) @ self.T_ee_cam
-            # the baseline: sideways along the camera's x axis (horizontal in the ready pose)
-            c0 = T_wc[:3, 3]
-            c1 = c0 + (T_wc[:3, 0] * self.config.baseline_m if self.config.translate else 0.0)
-            self.baseline = quintic(c0, c1, self.config.baseline_time_s, t0=state.t_s)
+        if st.plan is None and st.started:
+            acc = (now.qd - st.qd_meas_prev) / self.ctx.control_period_s
+            self.motion.otg.reset(now.q, now.qd, np.clip(acc, -self.ctx.robot.qdd_max, self.ctx.robot.qdd_max))
+        st.qd_meas_prev = now.qd.copy()
+        if not st.started:
+            self._start(now)
         for f in frames:
             self._on_frame(f)
-        t = state.t_s
-        committed = self.plan is not None and t > self.plan.t_catch_s - self.config.commit_before_s
-        if not committed and self._new_estimate and t - self.last_plan_t >= self.config.replan_every_s:
-            self._new_estimate = False
+        t = now.t_s
+        committed = st.plan is not None and t > st.plan.t_catch_s - self.config.commit_before_s
+        if not committed and st.new_estimate and t - st.last_plan_t >= self.config.replan_every_s:
+            st.new_estimate = False
             self._replan(t)
-        if self.plan is None:
+        if st.plan is None:
             # the tracking law runs at the camera's rate (when a frame came); every control
             # cycle the joint-velocity command moves toward it within half the acceleration
             # limits (a smooth command the arm's filter need not clip)
-            if frames or self._track_cmd is None:
-                self._track_cmd = self._track(state)
-            a = 0.5 * self.ctx.robot.qdd_max * self.ctx.control_period_s
-            self._qd_out = self._qd_out + np.clip(self._track_cmd.qd - self._qd_out, -a, a)
-            return JointCommand(qd=self._qd_out.copy())
-        return self.motion.command(t, state.q)
+            if frames or not st.tracking:
+                st.qd_track = self._track(now)
+                st.tracking = True
+            st.qd_out = self._toward(st.qd_out, st.qd_track, self.ctx.control_period_s)
+            return JointCommand(qd=st.qd_out.copy())
+        return self.motion.command(t, now.q)
 
-    def _track(self, state: ArmState) -> JointCommand:
-        """Tracking phase (slides 13-15): the partitioned law keeps the ball in view while the
-        camera moves along the baseline; joint velocities by the redundancy resolution."""
-        spec = self.ctx.robot
-        T_wc = self.ctx.T_world_base @ fk(spec, state.q) @ self.T_ee_cam
-        c, R = T_wc[:3, 3], T_wc[:3, :3]
-        p_d, v_d, _ = self.baseline.evaluate(state.t_s)
-        est = self._current
-        p_b = None
+    def _start(self, now: ArmState) -> None:
+        """The first cycle: the catch motion starts at the arm's posture, and the camera's
+        baseline (slide 15) runs sideways along the camera's x axis (horizontal in the ready
+        pose) from where the camera is."""
+        st = self.state
+        self.motion.reset(now.q)
+        st.started = True
+        T_wc = self.ctx.T_world_base @ fk(self.ctx.robot, now.q) @ self.T_ee_cam
+        c0 = T_wc[:3, 3]
+        c1 = c0 + (T_wc[:3, 0] * self.config.baseline_m if self.config.translate else 0.0)
+        st.baseline = quintic(c0, c1, self.config.baseline_time_s, t0=now.t_s)
+
+    def _toward(self, qd_from: np.ndarray, qd_to: np.ndarray, dt: float) -> np.ndarray:
+        """``qd_from`` moved toward ``qd_to`` by at most 50 % of the acceleration limits over
+        ``dt`` (a command the arm's filter, which ramps at its own limits, need not clip)."""
+        a = 0.5 * self.ctx.robot.qdd_max * dt
+        return qd_from + np.clip(qd_to - qd_from, -a, a)
+
+    def _ball_for_tracking(self, t: float, c: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool] | None:
+        """The ball's position and velocity (world) for the tracking law at time ``t``, and
+        whether the law may feed them forward: the estimate's prediction while it is in front
+        of the camera (``c``, ``R``: its position and orientation), else the latest detection's
+        ray at the guessed depth (at rest, no feed-forward); None before any detection."""
+        st = self.state
+        est = st.current
         if est is not None:
             model = replace(est.model(), max_step_s=0.01)
-            p_b, v_b = model.propagate(est.p0, est.v0, state.t_s, t0_s=est.t0_s)
-            feedforward = True
-            if (R.T @ (p_b - c))[2] < 0.1:  # estimate at or behind the image plane: not usable here
-                p_b = None
-        if p_b is not None:
-            pass
-        elif self.last_xy is not None:
-            p_b = c + R @ (np.r_[self.last_xy, 1.0] * self.config.depth_guess_m)
-            v_b = np.zeros(3)
-            feedforward = False
-        else:  # nothing seen yet: hold still
-            self.qd_cmd = self._rate_limit(np.zeros(spec.n))
-            return JointCommand(qd=self.qd_cmd.copy())
-        cmd = partitioned_twist(T_wc, p_d, v_d, p_b, v_b, self.config.servo, s=self.last_xy, feedforward=feedforward)
-        if self.last_xy is not None:
-            self.servo_errors.append((state.t_s, float(np.linalg.norm(self.last_xy))))
-        res = resolve_camera_twist(spec, state.q, cmd.v_c, self.T_ee_cam, self.config.redundancy)
+            p_b, v_b = model.propagate(est.p0, est.v0, t, t0_s=est.t0_s)
+            if not (R.T @ (p_b - c))[2] < 0.1:  # an estimate at or behind the image plane is not usable here
+                return p_b, v_b, True
+        if st.last_xy is not None:
+            return c + R @ (np.r_[st.last_xy, 1.0] * self.config.depth_guess_m), np.zeros(3), False
+        return None
+
+    def _track(self, now: ArmState) -> np.ndarray:
+        """Tracking phase (slides 13-15): the partitioned law keeps the ball in view while the
+        camera moves along the baseline; joint velocities by the redundancy resolution. Returns
+        the new ``qd_track``."""
+        st, spec = self.state, self.ctx.robot
+        T_wc = self.ctx.T_world_base @ fk(spec, now.q) @ self.T_ee_cam
+        c, R = T_wc[:3, 3], T_wc[:3, :3]
+        p_d, v_d, _ = st.baseline.evaluate(now.t_s)
+        ball = self._ball_for_tracking(now.t_s, c, R)
+        if ball is None:  # nothing seen yet: hold still
+            return self._toward(st.qd_track, np.zeros(spec.n), self.ctx.control_period_s)
+        p_b, v_b, feedforward = ball
+        cmd = partitioned_twist(T_wc, p_d, v_d, p_b, v_b, self.config.servo, s=st.last_xy, feedforward=feedforward)
+        if st.last_xy is not None:
+            st.servo_errors.append((now.t_s, float(np.linalg.norm(st.last_xy))))
+        res = resolve_camera_twist(spec, now.q, cmd.v_c, self.T_ee_cam, self.config.redundancy)
         qd = res.qd
         scale = np.max(np.abs(qd) / (0.8 * spec.qd_max))
         if scale > 1.0:
             qd = qd / scale
-        self.qd_cmd = self._rate_limit(qd, 1.0 / self.cam.rate_hz)
-        self.tracking_until_s = state.t_s
-        return JointCommand(qd=self.qd_cmd.copy())
-
-    def _rate_limit(self, qd: np.ndarray, dt: float | None = None) -> np.ndarray:
-        """Keep the velocity command's change within 50 % of the acceleration limit over ``dt``
-        (the arm's command filter ramps the held command at its own limits in between)."""
-        a = 0.5 * self.ctx.robot.qdd_max * (dt or self.ctx.control_period_s)
-        return self.qd_cmd + np.clip(qd - self.qd_cmd, -a, a)
+        st.tracking_until_s = now.t_s
+        return self._toward(st.qd_track, qd, 1.0 / self.cam.rate_hz)
 
     def _replan(self, t: float) -> None:
-        est = self._current
+        st = self.state
+        est = st.current
         if est is None:
             return
-        self.last_plan_t = t
+        st.last_plan_t = t
         c = self.config
         model = replace(est.model(), max_step_s=0.01)  # RK4 at 10 ms: sub-micrometre for planning
         p_now, v_now = model.propagate(est.p0, est.v0, t, t0_s=est.t0_s)
@@ -324,54 +353,59 @@ class MonocularCatcher:
 
         ot = self.motion.otg
         plan = replan_catch(
-            self.ctx.robot, self.ctx.tool.T_ee_tool, t, ot.q, ot.qd, ot.qdd, path_base, c.horizon_s, self.planner,
-            self.plan, local_window_s=c.local_window_s,
+            self.arm, JointReference(t, ot.q, ot.qd, ot.qdd), PredictedPath(path_base, c.horizon_s), self.planner, st.plan,
+            ReplanSearch(local_window_s=c.local_window_s),
         )
         record: dict[str, Any] = {
             "t_s": t, "n_obs": est.n_obs, "plan": plan.success, "p0": est.p0.tolist(), "v0": est.v0.tolist(),
-            "t0_s": est.t0_s, "drag_k": float(est.drag_k), "t_last_frame_s": self.detected[-1][0] if self.detected else None,
+            "t0_s": est.t0_s, "drag_k": float(est.drag_k), "t_last_frame_s": st.detected[-1][0] if st.detected else None,
         }
         if plan.success:
             pred = est.predict_at(plan.t_catch_s)
             record.update(t_catch_s=plan.t_catch_s, p_catch_world=pred.p.tolist(), std_m=pred.std_m, slack_s=plan.slack_s)
-            if self.plan is not None or pred.std_m <= c.max_catch_std_m or plan.slack_s < c.min_slack_s:
-                self.plan = plan
+            if st.plan is not None or pred.std_m <= c.max_catch_std_m or plan.slack_s < c.min_slack_s:
+                st.plan = plan
                 self.motion.set_plan(plan)
         else:
-            self.failure_reason = plan.reason
-        self.predictions.append(record)
+            st.failure_reason = plan.reason
+        st.predictions.append(record)
 
     def report(self) -> dict[str, Any]:
+        st = self.state
+        cpf = st.compute_per_frame_ms
         out: dict[str, Any] = {
-            "detections": self.detections,
-            "misses": self.misses,
-            "frame_compute_ms_median": float(np.median(self.frame_times_ms)) if self.frame_times_ms else None,
+            "detections": st.detections,
+            "misses": st.misses,
+            "frame_compute_ms_median": float(np.median(st.frame_times_ms)) if st.frame_times_ms else None,
             # all the skill's compute (CPU time) between one frame's arrival and the next
             # (detection, estimation update, the control cycles, re-planning), per frame
-            "compute_per_frame_ms_median": float(np.median(self.compute_per_frame_ms)) if self.compute_per_frame_ms else None,
-            "compute_per_frame_ms_p90": float(np.percentile(self.compute_per_frame_ms, 90)) if self.compute_per_frame_ms else None,
-            "predictions": self.predictions,
-            "detected": self.detected,
-            "tracking_until_s": self.tracking_until_s,
-            "servo_error_norm": self.servo_errors[::5],
+            "compute_per_frame_ms_median": float(np.median(cpf)) if cpf else None,
+            "compute_per_frame_ms_p90": float(np.percentile(cpf, 90)) if cpf else None,
+            ReportKey.PREDICTIONS: st.predictions,
+            ReportKey.DETECTED: st.detected,
+            "tracking_until_s": st.tracking_until_s,
+            ReportKey.SERVO_ERROR_NORM: st.servo_errors[::5],
+            ReportKey.USE_RADIUS: self.config.use_radius,
         }
-        est = self._current
+        est = st.current
         if est is not None:
             out["estimate"] = {"p0": est.p0.tolist(), "v0": est.v0.tolist(), "t0_s": est.t0_s, "n_obs": est.n_obs}
-        if self.plan is not None:
-            out.update(t_catch_s=self.plan.t_catch_s, slack_s=self.plan.slack_s)
+        if st.plan is not None:
+            out[ReportKey.T_CATCH_S] = st.plan.t_catch_s
+            out["slack_s"] = st.plan.slack_s
         else:
-            if self.detections == 0:
-                out["failure_reason"] = "lost"
-                out["detail"] = "the ball was never detected"
-            elif est is None:
-                out["failure_reason"] = "no estimate"
-                e = self.estimator.estimate
-                out["detail"] = "" if e is None else e.reason
-            else:
-                out["failure_reason"] = "unreachable"
-                out["detail"] = self.failure_reason
+            out[ReportKey.FAILURE_REASON], out["detail"] = self._failure()
         return out
+
+    def _failure(self) -> tuple[str, str]:
+        """Why no catch was planned: (reason, detail)."""
+        st = self.state
+        if st.detections == 0:
+            return "lost", "the ball was never detected"
+        if st.current is None:
+            e = self.estimator.estimate
+            return "no estimate", "" if e is None else e.reason
+        return "unreachable", st.failure_reason
 
 
 class _LinearEstimate:

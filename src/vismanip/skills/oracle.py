@@ -9,17 +9,52 @@ decelerating to absorb the impact (:class:`vismanip.skills.catch_motion.CatchMot
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Sequence
 
 import numpy as np
 
+from ..config import check_nonnegative, check_positive
 from ..estimation.ballistics import BallisticModel
-from ..planning.catch import CatchPlannerConfig, replan_catch
-from ..runtime import ArmState, Frame, JointCommand, SkillContext
+from ..planning.catch import CatchArm, CatchPlan, CatchPlannerConfig, JointReference, PredictedPath, replan_catch
+from ..runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ..spatial import inv_T
 from .catch_motion import CatchMotion
+from .options import apply_options
 
-__all__ = ["OracleCatcher"]
+__all__ = ["OracleConfig", "OracleCatcher"]
+
+
+@dataclass(frozen=True)
+class OracleConfig:
+    """Options of ``oracle``.
+
+    planner : the catch-point planner's parameters.
+    horizon_s : how far ahead the true path is predicted for planning, s.
+    replan_every_s : re-plan at most this often, s.
+    commit_before_s : stop re-planning this long before the planned catch, s.
+    """
+
+    planner: CatchPlannerConfig = field(default_factory=CatchPlannerConfig)
+    horizon_s: float = 1.6
+    replan_every_s: float = 0.05
+    commit_before_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        check_positive("OracleConfig.horizon_s", self.horizon_s)
+        check_positive("OracleConfig.replan_every_s", self.replan_every_s)
+        check_nonnegative("OracleConfig.commit_before_s", self.commit_before_s)
+
+
+@dataclass
+class _OracleState:
+    """What changes during an episode (made new by :meth:`OracleCatcher.reset`)."""
+
+    started: bool = False
+    plan: CatchPlan | None = None
+    last_plan_t: float = -np.inf
+    plans_made: int = 0
+    failure_reason: str = ""
 
 
 class OracleCatcher:
@@ -29,10 +64,8 @@ class OracleCatcher:
     uses_truth: ClassVar[bool] = True
     uses_cameras: ClassVar[bool] = False  # it reads the truth, not images
 
-    def __init__(self, planner: CatchPlannerConfig | None = None, horizon_s: float = 1.6, replan_every_s: float = 0.05) -> None:
-        self.planner = planner or CatchPlannerConfig()
-        self.horizon_s = horizon_s
-        self.replan_every_s = replan_every_s
+    def __init__(self, config: OracleConfig | None = None, **overrides: Any) -> None:
+        self.config = apply_options(self.name, config or OracleConfig(), overrides)
 
     def reset(self, context: SkillContext) -> None:
         if context.truth is None:
@@ -40,47 +73,50 @@ class OracleCatcher:
         if context.tool is None:
             raise ValueError("the oracle catcher needs a tool (cup) on the end effector")
         self.ctx = context
+        self.arm = CatchArm(context.robot, context.tool.T_ee_tool)
         self.T_base_world = inv_T(context.T_world_base)
         g_base = self.T_base_world[:3, :3] @ context.gravity
         # RK4 at 10 ms: sub-micrometre over the horizon, 10x cheaper than the 1 ms default
         self.model = BallisticModel(context.ball.drag_k if context.ball else 0.0, tuple(g_base), max_step_s=0.01)
         self.motion = CatchMotion(context.robot, context.tool.T_ee_tool, self.T_base_world[:3, :3], context.control_period_s)
-        self.started = False
-        self.plan = None
-        self.last_plan_t = -np.inf
-        self.plans_made = 0
-        self.failure_reason = ""
+        self.state = _OracleState()
 
     def step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
-        if not self.started:
+        st, c = self.state, self.config
+        if not st.started:
             self.motion.reset(state.q)
-            self.started = True
+            st.started = True
         t = state.t_s
-        committed = self.plan is not None and t > self.plan.t_catch_s - 0.1
-        if not committed and t - self.last_plan_t >= self.replan_every_s:
-            self.last_plan_t = t
-            p_w, v_w = self.ctx.truth.ball_state()
-            R = self.T_base_world[:3, :3]
-            p = R @ p_w + self.T_base_world[:3, 3]
-            v = R @ v_w
-            o = self.motion.otg
-            plan = replan_catch(
-                self.ctx.robot, self.ctx.tool.T_ee_tool, t, o.q, o.qd, o.qdd,
-                lambda times: self.model.propagate(p, v, times, t0_s=t), self.horizon_s, self.planner, self.plan,
-            )
-            self.plans_made += 1
-            if plan.success:
-                self.plan = plan
-                self.motion.set_plan(plan)
-            elif self.plan is None:
-                self.failure_reason = plan.reason
+        committed = st.plan is not None and t > st.plan.t_catch_s - c.commit_before_s
+        if not committed and t - st.last_plan_t >= c.replan_every_s:
+            st.last_plan_t = t
+            self._replan(t)
         return self.motion.command(t, state.q)
 
+    def _replan(self, t: float) -> None:
+        """Plan from the true ball state now (base frame) and the trajectory generator's state."""
+        st = self.state
+        p_w, v_w = self.ctx.truth.ball_state()
+        R = self.T_base_world[:3, :3]
+        p = R @ p_w + self.T_base_world[:3, 3]
+        v = R @ v_w
+        o = self.motion.otg
+        ball = PredictedPath(lambda times: self.model.propagate(p, v, times, t0_s=t), self.config.horizon_s)
+        plan = replan_catch(self.arm, JointReference(t, o.q, o.qd, o.qdd), ball, self.config.planner, st.plan)
+        st.plans_made += 1
+        if plan.success:
+            st.plan = plan
+            self.motion.set_plan(plan)
+        elif st.plan is None:
+            st.failure_reason = plan.reason
+
     def report(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"plans_made": self.plans_made}
-        if self.plan is not None:
-            out.update(t_catch_s=self.plan.t_catch_s, slack_s=self.plan.slack_s, p_catch_base=self.plan.p_catch.tolist())
-        elif self.failure_reason:
-            out["failure_reason"] = "unreachable"
-            out["detail"] = self.failure_reason
+        st = self.state
+        out: dict[str, Any] = {"plans_made": st.plans_made}
+        if st.plan is not None:
+            out[ReportKey.T_CATCH_S] = st.plan.t_catch_s
+            out.update(slack_s=st.plan.slack_s, p_catch_base=st.plan.p_catch.tolist())
+        elif st.failure_reason:
+            out[ReportKey.FAILURE_REASON] = "unreachable"
+            out["detail"] = st.failure_reason
         return out
