@@ -14,6 +14,7 @@ from vismanip.vision.blur_synthetic import render_blurred_object
 from vismanip.vision.depth_blobs import detect_depth_blob
 from vismanip.vision.motion_blur import (
     BlurConfig,
+    BlurFailure,
     blur_speed,
     blur_speed_small_angle,
     blur_velocity,
@@ -233,6 +234,24 @@ def test_second_depth_frame_gives_vz_and_removes_the_looming():
     np.testing.assert_allclose(plain.v_cam[:2], bv.v_cam[:2])
     with pytest.raises(ConfigError, match="dt_s: expected a value > 0"):
         refine_with_second_depth(bv, z2, 0.0)
+
+
+def test_failure_kinds_name_what_failed():
+    fr, blob = _frame(3.0, 0.0, 2.0, subframes=16)
+    ok = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T)
+    assert ok.success and ok.failure is None and ok.estimate.failure is None
+    flat = np.full_like(fr.rgb, 100)
+    none = blur_velocity(flat, fr.depth_m, blob, CAM, T)
+    assert not none.success and none.failure is BlurFailure.NO_CONTRAST is none.estimate.failure
+    assert none.reason == "no contrast between the object and the background in the RGB image"
+    # a depth step across the object far larger than its size: eq. 15 has no angle
+    depth = fr.depth_m.copy()
+    vv, uu = np.mgrid[0:480, 0:640]
+    depth[blob.mask & (uu > blob.center_uv[0] + 2)] = 2.5
+    steep = blur_velocity(fr.rgb, depth, blob, CAM, T)
+    assert not steep.success and steep.failure is BlurFailure.NO_ANGLE
+    assert "eq. 15" in steep.reason
+    assert refine_with_second_depth(steep, 2.0, 1 / 30).failure is BlurFailure.NO_ANGLE
 
 
 def test_bad_input():
