@@ -11,15 +11,15 @@ pytestmark = [pytest.mark.sim, pytest.mark.slow]
 def test_same_seed_same_numbers_with_one_or_two_workers():
     a = run_campaign("standard", "oracle", trials=3, seed=7, workers=1)
     b = run_campaign("standard", "oracle", trials=3, seed=7, workers=2)
-    ka = [(t.success, t.reason, t.catch_error_m, t.clipped_commands, t.throw["launch_velocity_mps"]) for t in a.per_trial]
-    kb = [(t.success, t.reason, t.catch_error_m, t.clipped_commands, t.throw["launch_velocity_mps"]) for t in b.per_trial]
+    ka = [(t.success, t.reason, t.error_m, t.clipped_commands, t.throw["launch_velocity_mps"]) for t in a.per_trial]
+    kb = [(t.success, t.reason, t.error_m, t.clipped_commands, t.throw["launch_velocity_mps"]) for t in b.per_trial]
     assert ka == kb
     c = run_campaign("standard", "oracle", trials=3, seed=8, workers=1)
     assert [t.throw for t in c.per_trial] != [t.throw for t in a.per_trial]
     d = a.as_dict()
     for key in ("scenario", "skill", "trials", "seed", "successes", "success_rate", "ci95", "wall_s", "per_trial", "timing_medians"):
         assert key in d
-    assert set(d["per_trial"][0]) >= {"index", "seed", "success", "reason", "catch_error_m", "clipped_commands"}
+    assert set(d["per_trial"][0]) >= {"index", "seed", "success", "reason", "outcome", "error_m", "clipped_commands"}
 
 
 def test_wilson_interval():

@@ -2,7 +2,8 @@
 
 import pytest
 
-from vismanip.bench.scenario import load_scenario, sample_throw, scenario_names
+from vismanip.bench.scenario import load_scenario, scenario_names
+from vismanip.tasks.catch import sample_throw
 from vismanip.errors import ConfigError
 from vismanip.sim.config import CameraConfig, CupConfig, PhysicsConfig
 

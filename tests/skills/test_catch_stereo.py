@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vismanip.bench import stereo
-from vismanip.bench.scenario import load_scenario, make_task, skill_extras
+from vismanip.tasks import stereo_catch as stereo
+from vismanip.bench.scenario import load_scenario, task_kind
 from vismanip.robot.models import get_robot
 from vismanip.runtime import ArmState, CameraInfo, SkillContext
 from vismanip.skills import make_skill
@@ -19,8 +19,8 @@ Q0 = np.asarray(SC.robot.q_start, dtype=float)
 def _context(extras=None):
     from vismanip.sim.scene import cup_tool_info
 
-    task = make_task(SC, np.random.default_rng(0))
-    ex = skill_extras(SC, task) if extras is None else extras
+    task = task_kind(SC).sample(SC, np.random.default_rng(0))
+    ex = task_kind(SC).skill_extras(SC, task) if extras is None else extras
     cams = {n: CameraInfo(n, "world", K, 30.0) for n, (_, K) in stereo.camera_truth(SC).items()}
     return SkillContext(robot=get_robot("panda"), T_world_base=np.eye(4), control_period_s=0.002, cameras=cams,
                         tool=cup_tool_info(SC.cup)[1], rng=np.random.default_rng(0), extras=ex)
@@ -45,7 +45,7 @@ def test_config_errors_name_the_field():
 def test_missing_extras_are_explained():
     with pytest.raises(ValueError, match=r"extras\['stereo_cameras'\]"):
         make_skill("catch-stereo").reset(_context(extras={}))
-    ex = skill_extras(SC, make_task(SC, np.random.default_rng(0)))
+    ex = task_kind(SC).skill_extras(SC, task_kind(SC).sample(SC, np.random.default_rng(0)))
     ex = {k: v for k, v in ex.items() if not k.startswith("true_")}
     make_skill("catch-stereo").reset(_context(extras=ex))  # Case 2 needs no truth
     with pytest.raises(ValueError, match=r"Case 1 needs the true camera poses"):

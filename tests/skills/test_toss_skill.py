@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from vismanip.bench.campaign import build_world, run_trial
-from vismanip.bench.scenario import load_scenario, skill_extras
-from vismanip.bench.toss import make_toss_task
+from vismanip.bench.scenario import load_scenario
+from vismanip.tasks.toss import TossKind, make_toss_task
 from vismanip.runtime import Frame, SkillContext
 from vismanip.skills import make_skill
 from vismanip.skills.toss import TossSkill, cup_from_detector, cup_from_markers, cup_from_pointcloud
@@ -31,7 +31,7 @@ def lab():
         if depth is not None:
             depth = depth.astype(np.float32)
         frames[name] = Frame(name, 0, 0.0, 0.0, rgb, depth, cam.intrinsics, cam.info().T_world_cam)
-    extras = skill_extras(sc, task)["toss"]
+    extras = TossKind().skill_extras(sc, task)["toss"]
     infos = {name: cam.info() for name, cam in world.cameras.items()}
     return sc, world, task, frames, extras, infos
 
@@ -81,11 +81,28 @@ def test_the_skill_needs_its_scenario_extras(lab):
     ctx = SkillContext(robot=world.robot, T_world_base=world.scene.T_world_base, control_period_s=0.001)
     with pytest.raises(ValueError, match="no 'toss' entry"):
         TossSkill().reset(ctx)
-    with pytest.raises(ValueError, match="perception must be one of"):
+    with pytest.raises(ValueError, match=r"TossSkillConfig.perception: expected one of \('markers', 'detector', 'pointcloud'\) or None, got 'sonar'"):
         TossSkill(perception="sonar")
     assert TossSkill.uses_truth is False
     assert make_skill("toss-pointcloud").default_perception == "pointcloud"
     assert make_skill("toss-dragfree").default_planner == "drag-free"
+
+
+def test_options_are_checked_as_every_skill_checks_them():
+    """``--set KEY=VALUE`` (skills.options.apply_options): an unknown option is named with the
+    valid ones; ``control_mode``, ``perception``, ``planner`` and the config's fields are options."""
+    with pytest.raises(ValueError, match=r"^toss: unknown option 'foo'; options: approach_min_s, approach_speed_fraction, "
+                       r"attempts, control_mode, frames, perception, planner, q_err_rad, qd_err_rad_s, settle_s, toss$"):
+        make_skill("toss", foo=1)
+    with pytest.raises(ValueError, match="^toss-markers: unknown option 'foo'"):
+        make_skill("toss-markers", foo=1)
+    assert make_skill("toss", control_mode="report").config.control_mode == "report"
+    assert make_skill("toss", perception="detector", planner="drag-free").config.perception == "detector"
+    assert make_skill("toss-markers", perception="pointcloud")._perception_arg == "pointcloud"
+    assert make_skill("toss-dragfree")._planner_arg == "drag-free"
+    assert make_skill("toss", frames=2).config.frames == 2
+    with pytest.raises(ValueError, match="TossSkillConfig.planner: expected one of"):
+        make_skill("toss", planner="lob")
 
 
 def test_a_whole_toss_with_marker_perception_lands_in_the_cup():

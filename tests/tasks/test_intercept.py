@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from vismanip.bench.campaign import trial_rng
-from vismanip.bench.intercept import (
+from vismanip.tasks.intercept import (
     TABLE7_SUCCESS,
     TABLE7_VELOCITIES_MPS,
     InterceptOptions,
@@ -13,10 +13,10 @@ from vismanip.bench.intercept import (
     detection_camera,
     options_of,
     sample_cup_throw,
-    skill_extras,
-    throw_statistics,
+    InterceptKind,
     working_volume_of,
 )
+from vismanip.bench.intercept_study import throw_statistics
 from vismanip.bench.scenario import load_scenario
 from vismanip.config import from_dict
 from vismanip.errors import ConfigError
@@ -60,7 +60,7 @@ def test_throws_are_deterministic_and_meet_the_conditions():
     assert np.linalg.norm(a.velocity_at_entry_mps) >= opt.speed_range_mps[0] - 1.0  # gravity acts after the reference
     stats = throw_statistics([a, c])
     assert stats["n"] == 2 and len(stats["table7_rms_mps"]) == 3
-    ex = skill_extras(SCEN, None)
+    ex = InterceptKind().skill_extras(SCEN, None)
     assert ex["reaction_s"] == 0.1 and ex["camera"] == detection_camera(SCEN).name
     assert ex["working_volume_size_m"] == pytest.approx([0.18, 0.54, 0.36])
     assert "truth" not in " ".join(ex)  # nothing but the set-up
@@ -69,7 +69,7 @@ def test_throws_are_deterministic_and_meet_the_conditions():
 
 @pytest.mark.sim
 def test_blur_velocity_on_lab_rendered_frames_of_known_motion():
-    from vismanip.bench.intercept import blur_study
+    from vismanip.bench.intercept_study import blur_study
 
     rows = blur_study(SCEN, speeds_mps=(3.0, 6.0), directions_deg=(0.0, 120.0, 240.0), seed=3)
     assert len(rows) == 6

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from vismanip.bench.campaign import build_world, trial_rng
-from vismanip.bench.intercept import options_of, sample_cup_throw, working_volume_of
+from vismanip.tasks.intercept import CupThrow, InterceptTask, options_of, sample_cup_throw, working_volume_of
 from vismanip.bench.scenario import load_scenario
-from vismanip.sim.intercept_task import CupThrow, InterceptTask, ThrownCupConfig
+from vismanip.sim.thrown_cup import ThrownCupConfig
 
 pytestmark = pytest.mark.sim
 
@@ -121,7 +121,7 @@ def test_lab_arm_is_the_dh_model_and_the_camera_is_the_thesis_mounting(world):
 
 def test_the_resting_arm_does_not_intercept_the_scenarios_throws(world):
     """The throws keep clear of the arm at its start posture: an arm that does not move meets
-    none of them (without that condition it met about half, bench/intercept.py step 6)."""
+    none of them (without that condition it met about half, tasks/intercept.py step 6)."""
     opt = options_of(SCEN)
     for i in range(3):
         throw, _ = sample_cup_throw(SCEN, trial_rng(0, 10 + i))

@@ -7,9 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from vismanip.bench import stereo
+from vismanip.tasks import stereo_catch as stereo
 from vismanip.bench.campaign import build_world, trial_rng
-from vismanip.bench.scenario import load_scenario, make_task, scene_hooks, skill_extras
+from vismanip.bench.scenario import load_scenario, task_kind
 from vismanip.errors import ConfigError
 from vismanip.features.stereo_points import link_point_jacobian
 from vismanip.robot.models import get_robot
@@ -22,7 +22,7 @@ Q0 = np.asarray(SC.robot.q_start, dtype=float)
 
 
 def _colors():
-    ex = skill_extras(SC, make_task(SC, np.random.default_rng(0)))
+    ex = task_kind(SC).skill_extras(SC, task_kind(SC).sample(SC, np.random.default_rng(0)))
     rgb = lambda c: tuple(int(round(255 * x)) for x in c[:3])  # noqa: E731
     return {k: HSVRange.around_rgb(rgb(v), hue_tol=10, s_min=90, v_min=50) for k, v in ex["colors_rgba"].items()}
 
@@ -84,8 +84,8 @@ def test_markers_are_where_the_geometry_says():
 
 
 def test_skill_extras_label_the_truth_and_give_rough_intrinsics():
-    task = make_task(SC, np.random.default_rng(0))
-    ex = skill_extras(SC, task)
+    task = task_kind(SC).sample(SC, np.random.default_rng(0))
+    ex = task_kind(SC).skill_extras(SC, task)
     truth_keys = [k for k in ex if "true" in k]
     assert sorted(truth_keys) == ["true_cameras_for_case1_reference", "true_markers_for_case1_reference"]
     true_K = ex["true_cameras_for_case1_reference"]["left"]["intrinsics"]
@@ -95,7 +95,7 @@ def test_skill_extras_label_the_truth_and_give_rough_intrinsics():
 
 
 def test_task_delays_the_launch():
-    task = make_task(SC, np.random.default_rng(1))
+    task = task_kind(SC).sample(SC, np.random.default_rng(1))
     assert isinstance(task, stereo.StereoCatchTask)
     assert task.duration_s == pytest.approx(1.0 + task.throw.flight_time_s + SC.episode.tail_s)
     assert task.as_dict()["kind"] == "stereo-catch" and task.as_dict()["launch_delay_s"] == 1.0
@@ -142,7 +142,7 @@ def test_markers_and_ball_are_visible_and_detected_in_both_cameras(world):
 
 @pytest.mark.sim
 def test_held_ball_is_out_of_view_then_launched(world):
-    task = make_task(SC, trial_rng(0, 0))
+    task = task_kind(SC).sample(SC, trial_rng(0, 0))
     world.reset(Q0)
     task.reset(world, np.random.default_rng(0))
     colors = _colors()
@@ -167,7 +167,7 @@ def test_held_ball_is_out_of_view_then_launched(world):
 def test_cameras_are_uncalibrated_for_the_skill(world):
     ctx = make_context(world, make_skill("catch-stereo"), np.random.default_rng(0))
     assert all(info.T_world_cam is None for info in ctx.cameras.values())
-    assert len(scene_hooks(SC)) == 2
+    assert len(task_kind(SC).scene_hooks(SC)) == 2
 
 
 class _Truncated:
@@ -194,8 +194,8 @@ def test_jacobian_estimated_after_the_excitation_is_close_to_the_true_one(world)
     errs = []
     for i in (0, 1):
         rng = trial_rng(0, i)
-        task = make_task(SC, rng)
-        ep = run_episode(world, make_skill("catch-stereo"), _Truncated(task, 1.1), rng=rng, q0=Q0, extras=skill_extras(SC, task))
+        task = task_kind(SC).sample(SC, rng)
+        ep = run_episode(world, make_skill("catch-stereo"), _Truncated(task, 1.1), rng=rng, q0=Q0, extras=task_kind(SC).skill_extras(SC, task))
         ae = ep.skill_report["jacobian"]["after_excitation"]
         assert ae["t_s"] == pytest.approx(1.0, abs=0.04)
         np.testing.assert_allclose(ae["q"], Q0, atol=1e-2)  # the excitation ends at rest where it began
@@ -212,8 +212,8 @@ def test_jacobian_estimated_after_the_excitation_is_close_to_the_true_one(world)
 def test_a_short_episode_of_each_stereo_skill(world, skill):
     """The first 1.45 s: excitation (Case 2), launch, the ball seen, servoing started."""
     rng = trial_rng(0, 0)
-    task = make_task(SC, rng)
-    ep = run_episode(world, make_skill(skill), _Truncated(task, 1.45), rng=rng, q0=Q0, extras=skill_extras(SC, task))
+    task = task_kind(SC).sample(SC, rng)
+    ep = run_episode(world, make_skill(skill), _Truncated(task, 1.45), rng=rng, q0=Q0, extras=task_kind(SC).skill_extras(SC, task))
     rep = ep.skill_report
     assert rep["case"] == (1 if skill.endswith("true-jacobian") else 2)
     assert rep["t_first_ball_s"] is not None and rep["t_first_ball_s"] >= 1.0  # nothing seen before the launch
@@ -227,8 +227,8 @@ def test_a_short_episode_of_each_stereo_skill(world, skill):
 @pytest.mark.parametrize("skill", ["catch-stereo-true-jacobian", "catch-stereo"])
 def test_throw_0_is_caught_by_both_cases(world, skill):
     rng = trial_rng(0, 0)
-    task = make_task(SC, rng)
-    ep = run_episode(world, make_skill(skill), task, rng=rng, q0=Q0, extras=skill_extras(SC, task))
+    task = task_kind(SC).sample(SC, rng)
+    ep = run_episode(world, make_skill(skill), task, rng=rng, q0=Q0, extras=task_kind(SC).skill_extras(SC, task))
     assert ep.success, ep.reason
     assert ep.skill_report["t_freeze_s"] is not None and ep.skill_report["t_settle_s"] is not None
 
@@ -236,8 +236,8 @@ def test_throw_0_is_caught_by_both_cases(world, skill):
 @pytest.mark.sim
 def test_oracle_is_not_confused_by_the_held_ball(world):
     rng = trial_rng(0, 1)
-    task = make_task(SC, rng)
-    ep = run_episode(world, make_skill("oracle"), _Truncated(task, 1.3), rng=rng, q0=Q0, record=True, extras=skill_extras(SC, task))
+    task = task_kind(SC).sample(SC, rng)
+    ep = run_episode(world, make_skill("oracle"), _Truncated(task, 1.3), rng=rng, q0=Q0, record=True, extras=task_kind(SC).skill_extras(SC, task))
     rec = ep.recording
     t = np.asarray(rec.t_s)
     q = np.asarray(rec.q)

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from vismanip.bench.scenario import load_scenario, make_task, scene_hooks, skill_extras
-from vismanip.bench.toss import options_of, sample_cup_xy, workspace_box
+from vismanip.bench.scenario import load_scenario, task_kind
+from vismanip.tasks.toss import options_of, sample_cup_xy, workspace_box
 from vismanip.errors import ConfigError
 from vismanip.robot.models import get_robot
 from vismanip.robot.planar import PlanarArm
@@ -28,7 +28,7 @@ def test_shipped_scenario_options():
     assert o.perception == "markers" and o.planner == "drag"
     assert o.beyond_reach_m == (0.1, 0.6)
     assert o.cup.rim_radius_m == pytest.approx(0.045) and o.cup.height_m == pytest.approx(0.12)
-    assert len(scene_hooks(SC)) == 3
+    assert len(task_kind(SC).scene_hooks(SC)) == 3
 
 
 @pytest.mark.parametrize(
@@ -67,18 +67,18 @@ def test_cups_are_placed_beyond_the_reach_in_the_azimuth_range_facing_the_webcam
         assert np.all(xy > lo[:2]) and np.all(xy < hi[:2])
     assert min(beyond) >= 0.1 and max(beyond) <= 0.6
     assert min(beyond) < 0.15 and max(beyond) > 0.55  # the whole range is used
-    task = make_task(SC, np.random.default_rng(5))
+    task = task_kind(SC).sample(SC, np.random.default_rng(5))
     cam = np.array([c for c in SC.cameras if c.name == "webcam"][0].position_m)
     to_cam = cam[:2] - np.array(task.episode.cup_xy_m)
     yaw = task.episode.cup_yaw_rad
     assert np.dot([math.cos(yaw), math.sin(yaw)], to_cam / np.linalg.norm(to_cam)) == pytest.approx(1.0)
     # the same generator gives the same trial
-    assert make_task(SC, np.random.default_rng(5)).episode == task.episode
+    assert task_kind(SC).sample(SC, np.random.default_rng(5)).episode == task.episode
 
 
 def test_the_skill_is_told_the_setup_but_not_where_the_cup_is():
-    task = make_task(SC, np.random.default_rng(7))
-    extras = skill_extras(SC, task)
+    task = task_kind(SC).sample(SC, np.random.default_rng(7))
+    extras = task_kind(SC).skill_extras(SC, task)
     t = extras["toss"]
     assert t["webcam"] == "webcam" and t["rgbd"] == "rgbd"
     assert t["cup"]["height_m"] == pytest.approx(0.12)

@@ -7,7 +7,7 @@ import pytest
 
 from vismanip.bench.campaign import build_world
 from vismanip.bench.scenario import load_scenario
-from vismanip.bench.toss import make_toss_task
+from vismanip.tasks.toss import make_toss_task
 from vismanip.runtime import JointCommand
 from vismanip.sim.runner import run_episode
 

@@ -19,15 +19,17 @@ from typing import Any, Callable
 import numpy as np
 
 from ..robot.models import get_robot
-from ..sim.runner import EpisodeResult, run_episode
+from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
 from ..skills import make_skill
-from .catch_analysis import summarise_predictions
+from ..tasks import get_task_kind
 from .metrics import median_or_none, wilson_interval
-from .scenario import Scenario, load_scenario, make_task, scene_hooks, skill_extras
+from .scenario import Scenario, load_scenario, task_kind
 
-__all__ = ["TrialResult", "CampaignResult", "build_world", "run_trial", "run_campaign", "trial_rng"]
+__all__ = [
+    "TrialResult", "CampaignResult", "build_world", "run_trial", "run_recorded_trial", "run_campaign", "trial_rng",
+]
 
 log = logging.getLogger(__name__)
 
@@ -48,20 +50,26 @@ def build_world(scenario: Scenario) -> World:
         cup=scenario.cup,
         cameras=scenario.cameras,
         render=scenario.render,
-        hooks=scene_hooks(scenario),
+        hooks=task_kind(scenario).scene_hooks(scenario),
     )
     return World(parts, drive=scenario.drive)
 
 
 @dataclass
 class TrialResult:
-    """One trial of a campaign (the JSON ``per_trial`` entry)."""
+    """One trial of a campaign (the JSON ``per_trial`` entry).
+
+    ``outcome`` is the task's outcome kind, ``reason`` its text; ``error_m`` the task kind's
+    headline distance (:attr:`~vismanip.tasks.TaskKind.error_metric` of ``metrics``: the catch
+    error, the interception's miss distance, the toss's landing error).
+    """
 
     index: int
     seed: int
     success: bool
     reason: str
-    catch_error_m: float | None
+    outcome: str
+    error_m: float | None
     clipped_commands: int
     wall_s: float
     sim_s: float
@@ -78,6 +86,25 @@ class TrialResult:
         return dict(self.__dict__)
 
 
+def _trial_task(scenario: Scenario, index: int, seed: int) -> tuple[EpisodeTask, np.random.Generator]:
+    """Trial ``index``'s episode task and the generator the rest of the trial draws from."""
+    rng = trial_rng(seed, index)
+    return task_kind(scenario).sample(scenario, rng), rng
+
+
+def _episode(
+    scenario: Scenario, skill_name: str, task: EpisodeTask, rng: np.random.Generator, world: World,
+    record: bool, skill_options: dict[str, Any] | None, observer_rate_hz: float = 30.0,
+) -> EpisodeResult:
+    kind = task_kind(scenario)
+    skill = make_skill(skill_name, **(skill_options or {}))
+    q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
+    return run_episode(
+        world, skill, task, rng=rng, q0=q0, record=record, observer_rate_hz=observer_rate_hz,
+        extras=kind.skill_extras(scenario, task),
+    )
+
+
 def run_trial(
     scenario: Scenario,
     skill_name: str,
@@ -86,24 +113,24 @@ def run_trial(
     world: World | None = None,
     record: bool = False,
     skill_options: dict[str, Any] | None = None,
+    observer_rate_hz: float = 30.0,
 ) -> tuple[TrialResult, EpisodeResult]:
     """Run trial ``index`` of the campaign (see module doc); ``skill_options`` are passed to the
-    skill's constructor (e.g. ``use_radius=False`` for an ablation)."""
-    rng = trial_rng(seed, index)
-    task = make_task(scenario, rng)
+    skill's constructor (e.g. ``use_radius=False`` for an ablation); a recorded trial keeps the
+    outside view at ``observer_rate_hz``."""
+    kind = task_kind(scenario)
+    task, rng = _trial_task(scenario, index, seed)
     world = world or build_world(scenario)
-    skill = make_skill(skill_name, **(skill_options or {}))
-    q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
-    ep = run_episode(world, skill, task, rng=rng, q0=q0, record=record, extras=skill_extras(scenario, task))
+    ep = _episode(scenario, skill_name, task, rng, world, record, skill_options, observer_rate_hz)
     metrics = {k: v for k, v in ep.metrics.items() if k != "truth"}
-    if scenario.task == "catch" and ep.skill_report.get("predictions"):
-        metrics["prediction"] = _prediction_metrics(scenario, ep, skill)
+    metrics.update(kind.trial_metrics(scenario, ep))
     tr = TrialResult(
         index=index,
         seed=seed,
         success=ep.success,
         reason=ep.reason,
-        catch_error_m=ep.catch_error_m,
+        outcome=ep.outcome,
+        error_m=metrics.get(kind.error_metric),
         clipped_commands=ep.clipped_commands,
         wall_s=ep.wall_s,
         sim_s=ep.sim_s,
@@ -115,21 +142,25 @@ def run_trial(
     return tr, ep
 
 
-def _prediction_metrics(scenario: Scenario, ep, skill) -> dict[str, Any]:
-    """Prediction error vs time before arrival and its bound (bench.catch_analysis)."""
-    from ..estimation.ballistics import drag_constant
-    from ..sim.camera import intrinsics_of
-    from .catch_analysis import analyse_catch_episode
-
-    hand = [c for c in scenario.cameras if c.mount == "hand"]
-    if not hand:
-        return {}
-    b = scenario.ball
-    use_radius = bool(getattr(getattr(skill, "config", None), "use_radius", False))
-    return analyse_catch_episode(
-        ep, intrinsics_of(hand[0]), hand[0].name, b.radius_m,
-        drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density), scenario.physics.gravity, use_radius,
-    )
+def run_recorded_trial(
+    scenario: Scenario,
+    skill_name: str,
+    index: int = 0,
+    seed: int = 0,
+    world: World | None = None,
+    skill_options: dict[str, Any] | None = None,
+) -> tuple[EpisodeResult, EpisodeTask]:
+    """Trial ``index`` of a campaign with ``seed`` (the same trial as ``vismanip bench``),
+    recorded, with its episode task (the throw, the cup's place) for plots."""
+    task, rng = _trial_task(scenario, index, seed)
+    own = world is None
+    world = world or build_world(scenario)
+    try:
+        ep = _episode(scenario, skill_name, task, rng, world, True, skill_options)
+    finally:
+        if own:
+            world.close()
+    return ep, task
 
 
 # one world per worker process, keyed by scenario
@@ -151,6 +182,7 @@ class CampaignResult:
 
     scenario: str
     skill: str
+    task: str
     trials: int
     seed: int
     workers: int
@@ -181,7 +213,8 @@ class CampaignResult:
         return out
 
     def as_dict(self) -> dict[str, Any]:
-        errors = [t.catch_error_m for t in self.per_trial if t.catch_error_m is not None]
+        kind = get_task_kind(self.task)
+        errors = [t.error_m for t in self.per_trial if t.error_m is not None]
         return {
             "scenario": self.scenario,
             "skill": self.skill,
@@ -193,18 +226,21 @@ class CampaignResult:
             "success_rate": self.success_rate,
             "ci95": list(self.ci95),
             "wall_s": self.wall_s,
+            "task": self.task,
             "reasons": self.reasons(),
-            "catch_error_m_median": median_or_none(errors),
+            "error_metric": kind.error_metric,
+            "error_label": kind.error_label,
+            "error_m_median": median_or_none(errors),
             "clipped_commands_total": int(sum(t.clipped_commands for t in self.per_trial)),
             "timing_medians": self.timing_medians(),
-            "prediction": summarise_predictions([t.metrics for t in self.per_trial]) if any("prediction" in t.metrics for t in self.per_trial) else None,
             "per_trial": [
                 {
                     "index": t.index,
                     "seed": t.seed,
                     "success": t.success,
                     "reason": t.reason,
-                    "catch_error_m": t.catch_error_m,
+                    "outcome": t.outcome,
+                    "error_m": t.error_m,
                     "clipped_commands": t.clipped_commands,
                     "wall_s": t.wall_s,
                     "skill_report": t.skill_report,
@@ -213,6 +249,7 @@ class CampaignResult:
                 }
                 for t in self.per_trial
             ],
+            **(kind.summary([t.metrics for t in self.per_trial]) or {}),
         }
 
 
@@ -265,6 +302,7 @@ def run_campaign(
     return CampaignResult(
         scenario=scenario.name,
         skill=skill_name,
+        task=scenario.task,
         trials=trials,
         seed=seed,
         workers=workers,

@@ -7,7 +7,9 @@ received value in its error. The tables are those of the config dataclasses:
 ``[robot]`` :class:`~vismanip.sim.config.RobotConfig`, ``[physics]``
 :class:`~vismanip.sim.config.PhysicsConfig`, ``[drive]``, ``[ball]``, ``[cup]``,
 ``[[cameras]]`` (a list of :class:`~vismanip.sim.config.CameraConfig`), ``[throw]``
-:class:`ThrowDistribution`, ``[episode]`` :class:`~vismanip.sim.runner.EpisodeConfig`.
+:class:`~vismanip.tasks.catch.ThrowDistribution`, ``[episode]``
+:class:`~vismanip.tasks.catch.EpisodeConfig` (the catching kinds' trials), and ``task`` with
+``[task_options]``: the task kind (:mod:`vismanip.tasks`) and its options.
 
 A scenario may start from another: ``extends = "kinect-intercept"`` (a shipped name, or a
 path relative to the file) takes that scenario's tables and lets the file change them. Tables
@@ -18,50 +20,19 @@ value replaces the base's. ``name`` and ``description`` are never inherited.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 
-from ..config import check_interval, check_nonnegative, check_vector, from_dict, load_toml
+from ..config import from_dict, load_toml
 from ..errors import ConfigError
-from ..estimation.ballistics import BallisticModel, drag_constant
-from ..planning.throw import solve_launch_velocity
 from ..sim.config import BallConfig, CameraConfig, CupConfig, DriveConfig, PhysicsConfig, RenderConfig, RobotConfig
-from ..sim.tasks import CatchTask, EpisodeConfig, Throw
+from ..tasks import TaskKind, get_task_kind, task_kind_names
+from ..tasks.catch import EpisodeConfig, ThrowDistribution
 
-__all__ = [
-    "ThrowDistribution", "Scenario", "load_scenario", "scenario_names", "sample_throw", "make_task", "scene_hooks",
-    "skill_extras", "TASK_KINDS",
-]
-
-
-@dataclass(frozen=True)
-class ThrowDistribution:
-    """Where throws start and end.
-
-    arrival_center_m, arrival_radius_m : arrival points uniform in this sphere, m.
-    flight_time_s : flight time from launch to arrival, uniform in [min, max], s.
-    launch_x_m, launch_y_m, launch_z_m : launch point, each uniform in [min, max], m.
-    """
-
-    arrival_center_m: tuple[float, float, float] = (0.55, 0.0, 0.55)
-    arrival_radius_m: float = 0.20
-    flight_time_s: tuple[float, float] = (0.8, 1.1)
-    launch_x_m: tuple[float, float] = (3.0, 4.0)
-    launch_y_m: tuple[float, float] = (-0.5, 0.5)
-    launch_z_m: tuple[float, float] = (1.0, 1.6)
-
-    def __post_init__(self) -> None:
-        check_vector("throw.arrival_center_m", self.arrival_center_m, 3)
-        check_nonnegative("throw.arrival_radius_m", self.arrival_radius_m)
-        check_interval("throw.flight_time_s", self.flight_time_s, 0.05, 10.0)
-        check_interval("throw.launch_x_m", self.launch_x_m)
-        check_interval("throw.launch_y_m", self.launch_y_m)
-        check_interval("throw.launch_z_m", self.launch_z_m, 0.0)
+__all__ = ["Scenario", "load_scenario", "scenario_names", "task_kind"]
 
 
 @dataclass(frozen=True)
@@ -84,8 +55,8 @@ class Scenario:
     render: RenderConfig = field(default_factory=RenderConfig)
 
     def __post_init__(self) -> None:
-        if self.task not in TASK_KINDS:
-            raise ConfigError(f"task: expected one of {sorted(TASK_KINDS)}, got {self.task!r}")
+        if self.task not in task_kind_names():
+            raise ConfigError(f"task: expected one of {task_kind_names()}, got {self.task!r}")
         names = [c.name for c in self.cameras]
         if len(set(names)) != len(names):
             raise ConfigError(f"cameras: camera names must be unique, got {names}")
@@ -168,72 +139,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise ConfigError(f"scenario {where}: {exc}") from None
 
 
-def sample_throw(scenario: Scenario, rng: np.random.Generator) -> Throw:
-    """A random throw of the scenario's distribution, its launch velocity solved with drag."""
-    d = scenario.throw
-    u = rng.normal(size=3)
-    u /= np.linalg.norm(u)
-    r = d.arrival_radius_m * rng.random() ** (1.0 / 3.0)  # uniform in the ball's volume
-    arrival = np.asarray(d.arrival_center_m) + r * u
-    dt = scenario.physics.timestep_s
-    T = round(rng.uniform(*d.flight_time_s) / dt) * dt  # a whole number of physics steps
-    launch = np.array([rng.uniform(*d.launch_x_m), rng.uniform(*d.launch_y_m), rng.uniform(*d.launch_z_m)])
-    b = scenario.ball
-    # the lab integrates with RK4 at the physics step (drag held over a step), which follows
-    # the continuous model to well under a millimetre (tests/sim/test_ball_flight.py)
-    model = BallisticModel(drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density), scenario.physics.gravity)
-    sol = solve_launch_velocity(model, launch, arrival, T, tol_m=1e-6)
-    if not sol.success:  # pragma: no cover - the shooting converges for every sane throw
-        raise RuntimeError(f"throw solver failed: {sol.reason}")
-    if not all(math.isfinite(v) for v in sol.v0):
-        raise RuntimeError("throw solver returned a non-finite velocity")
-    return Throw(tuple(launch), tuple(float(v) for v in sol.v0), tuple(arrival), float(T))
-
-
-def _catch_task(scenario: Scenario, rng: np.random.Generator) -> CatchTask:
-    return CatchTask(sample_throw(scenario, rng), scenario.episode)
-
-
-# Task kinds. Each is a module (imported on first use) that defines
-#   make_task(scenario, rng) -> Task              the episode's setup and scoring
-# and may define
-#   scene_hooks(scenario) -> list[callable]       MjSpec additions (objects, markers, ...)
-#   skill_extras(scenario, task) -> dict          SkillContext.extras for the episode
-# "catch" lives here; the others in their own modules.
-TASK_KINDS: dict[str, str] = {
-    "catch": __name__,
-    "intercept": "vismanip.bench.intercept",
-    "toss": "vismanip.bench.toss",
-    "stereo-catch": "vismanip.bench.stereo",
-}
-
-
-def _kind_module(kind: str):
-    import importlib
-
-    if kind not in TASK_KINDS:
-        raise ConfigError(f"task: expected one of {sorted(TASK_KINDS)}, got {kind!r}")
-    return importlib.import_module(TASK_KINDS[kind])
-
-
-def make_task(scenario: Scenario, rng: np.random.Generator):
-    """The episode task of a scenario, drawn with ``rng`` (e.g. a random throw)."""
-    if scenario.task == "catch":
-        return _catch_task(scenario, rng)
-    return _kind_module(scenario.task).make_task(scenario, rng)
-
-
-def scene_hooks(scenario: Scenario) -> list:
-    """Scene additions the scenario's task kind needs (none for catching)."""
-    if scenario.task == "catch":
-        return []
-    fn = getattr(_kind_module(scenario.task), "scene_hooks", None)
-    return list(fn(scenario)) if fn else []
-
-
-def skill_extras(scenario: Scenario, task) -> dict:
-    """Extra information the task kind gives skills (``SkillContext.extras``)."""
-    if scenario.task == "catch":
-        return {}
-    fn = getattr(_kind_module(scenario.task), "skill_extras", None)
-    return dict(fn(scenario, task)) if fn else {}
+def task_kind(scenario: Scenario) -> TaskKind:
+    """The :class:`~vismanip.tasks.TaskKind` of the scenario (``task = "..."``)."""
+    return get_task_kind(scenario.task)

@@ -15,7 +15,7 @@ from rich.table import Table
 from ..bench.campaign import CampaignResult, run_campaign
 from ..bench.scenario import Scenario
 
-__all__ = ["campaign_with_progress", "summary_table", "write_json", "to_jsonable", "console", "parse_options"]
+__all__ = ["campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options"]
 
 console = Console(stderr=False)
 
@@ -39,10 +39,17 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def write_json(path: str | Path, data: Any) -> Path:
+    """Write ``data`` (made JSON-friendly by :func:`to_jsonable`) to ``path``, creating its folder."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(to_jsonable(data), indent=2))
     return path
+
+
+def args_for_json(args: Any) -> dict[str, Any]:
+    """A command's parsed arguments as a dict for its JSON output, without the function that
+    ``vismanip`` stores in them (``_run``; ``func`` where a caller uses that name)."""
+    return {k: v for k, v in vars(args).items() if k not in ("func", "_run")}
 
 
 def parse_options(items: list[str] | None) -> dict[str, Any]:
@@ -99,7 +106,7 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
     t.add_row("successes", str(d["successes"]))
     t.add_row("success rate", f"{d['success_rate']:.3f}  (95% CI {lo:.3f}-{hi:.3f}, Wilson)")
     t.add_row("outcomes", ", ".join(f"{k}: {v}" for k, v in d["reasons"].items()))
-    t.add_row("median catch error", _fmt(d["catch_error_m_median"], " mm", 1000.0))
+    t.add_row(f"median {d.get('error_label', 'catch error')}", _fmt(d["error_m_median"], " mm", 1000.0))
     t.add_row("clipped commands (all trials)", str(d["clipped_commands_total"]))
     tm = d["timing_medians"]
     t.add_row("median wall time per episode", _fmt(tm.get("wall_s"), " s"))
@@ -124,7 +131,7 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
 
 
 def _toss_rows(t: Table, per_trial: list[dict[str, Any]]) -> None:
-    """Rows of the tossing task's metrics (bench.toss), when the trials have them."""
+    """Rows of the tossing task's metrics (vismanip.tasks.toss), when the trials have them."""
     ms = [p.get("metrics") or {} for p in per_trial]
     if not any("cup_true_world" in m for m in ms):
         return

@@ -20,9 +20,9 @@ import numpy as np
 from rich.table import Table
 
 from ..bench.campaign import build_world, trial_rng
-from ..bench.scenario import load_scenario, sample_throw
+from ..bench.scenario import load_scenario
 from ..sim.runner import run_episode
-from ..sim.tasks import CatchTask, EpisodeConfig, Throw
+from ..tasks.catch import CatchTask, EpisodeConfig, Throw, sample_throw
 from ..skills import make_skill
 from ._common import console, write_json
 

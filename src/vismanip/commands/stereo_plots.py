@@ -31,9 +31,11 @@ from rich.console import Console
 from rich.table import Table
 
 from ..bench.scenario import load_scenario, scenario_names
-from ..bench.stereo import camera_truth, jacobian_relative_error, options_of, run_recorded_episode, true_feature_jacobian
+from ..bench.campaign import run_recorded_trial
+from ..tasks.stereo_catch import camera_truth, jacobian_relative_error, options_of, true_feature_jacobian
 from ..estimation.ballistics import BallisticModel, drag_constant
 from ..estimation.image_trajectory import fit_model1, fit_model2, forgetting_weights
+from ..runtime import ReportKey
 from ..skills.catch_stereo import StereoCatchConfig
 from ..viz.stereo_plots import plot_fitted_curves, plot_jacobian_error, plot_u_right
 from ._common import write_json
@@ -108,9 +110,9 @@ def run(args: argparse.Namespace) -> int:
     summary: dict[str, Any] = {"scenario": scenario.name, "trial": args.trial, "seed": args.seed, "episodes": {}}
     case2: tuple[Any, Any] | None = None
     for label, skill in CASES:
-        ep, task = run_recorded_episode(scenario, skill, args.trial, args.seed, report_history=True)
+        ep, task = run_recorded_trial(scenario, skill, args.trial, args.seed, skill_options={"report_history": True})
         rep = ep.skill_report
-        H = rep.get("history", [])
+        H = rep.get(ReportKey.HISTORY, [])
         t = _series(H, "t_s")
         t_arrival = task.launch_delay_s + task.throw.flight_time_s
         panels.append({
@@ -118,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
             "u_head": _series(H, "u", 4), "t_launch_s": task.launch_delay_s, "t_arrival_s": t_arrival,
         })
         summary["episodes"][skill] = {
-            "success": ep.success, "reason": ep.reason, "catch_error_m": ep.catch_error_m,
+            "success": ep.success, "reason": ep.reason, "catch_error_m": ep.metrics.get("catch_error_m"),
             "jacobian_error_after_excitation": ep.metrics.get("jacobian_error_after_excitation"),
             "t_servo_s": rep.get("t_servo_s"), "t_freeze_s": rep.get("t_freeze_s"), "t_switch_model1_s": rep.get("t_switch_model1_s"),
         }
@@ -126,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
             case2 = (ep, task)
     files = [plot_u_right(out / "u_right.png", panels, title=f"{scenario.name}, trial {args.trial}: u in the right image")]
     ep, task = case2
-    H = ep.skill_report["history"]
+    H = ep.skill_report[ReportKey.HISTORY]
     tj, ej = [], []
     for h in H:
         if h.get("J") is None:

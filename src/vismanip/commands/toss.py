@@ -26,8 +26,9 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from ..bench.scenario import load_scenario, skill_extras
+from ..bench.scenario import load_scenario
 from ..errors import ConfigError
+from ..runtime import ReportKey
 from ._common import console, write_json
 
 NAME = "toss"
@@ -89,7 +90,7 @@ def _num(x: float | None, digits: int = 1) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip toss``; returns the exit status."""
     from ..bench.campaign import build_world
-    from ..bench.toss import make_toss_task, options_of, sample_cup_xy
+    from ..tasks.toss import TossKind, make_toss_task, options_of, sample_cup_xy
     from ..sim.runner import run_episode
     from ..skills.toss import TossSkill, TossSkillConfig
 
@@ -120,10 +121,10 @@ def run(args: argparse.Namespace) -> int:
         task = make_toss_task(scenario, xy, opts)
         skill = TossSkill(args.perception, args.planner, TossSkillConfig(control_mode=args.control))
         ep = run_episode(world, skill, task, rng=np.random.default_rng(rng.integers(2**63)), q0=q0,
-                         extras=skill_extras(scenario, task))
+                         extras=TossKind().skill_extras(scenario, task))
         row = _row(i, xy, ep)
         rows.append(row)
-        tr = ep.skill_report.get("tracking", {})
+        tr = ep.skill_report.get(ReportKey.TRACKING, {})
         table.add_row(
             str(i), f"{xy[0]:.3f}, {xy[1]:.3f}", row["reason"], {True: "yes", False: "no", None: "-"}[row["stayed_in"]],
             f"{_mm(row['landing_along_m'])} / {_mm(row['landing_across_m'])}", _num(row["cup_position_error_mm"]),

@@ -1,10 +1,11 @@
 """The episode runner: steps physics, renders and delivers frames, calls the skill.
 
-Timing (DESIGN.md): physics at its own step (1 ms default); every camera frame is rendered at
-its capture time(s) and handed to the skill at ``t_arrival_s``; the skill's ``step`` runs at
+Timing (docs/DESIGN.md): physics at its own step (1 ms default); every camera frame is rendered
+at its capture time(s) and handed to the skill at ``t_arrival_s``; the skill's ``step`` runs at
 the control rate (500 Hz default) and its command is applied through the arm's limits until
-the next call. What is in the scene at the start, when the episode ends and how it is scored is
-the :class:`~vismanip.sim.tasks.Task`'s business (catching: :class:`~vismanip.sim.tasks.CatchTask`).
+the next call. The runner is task-agnostic: what is in the scene at the start, when the episode
+ends and how it is scored is the business of the episode task it is given (the
+:class:`EpisodeTask` protocol; the task kinds of :mod:`vismanip.tasks` make them).
 """
 
 from __future__ import annotations
@@ -13,19 +14,53 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from ..estimation.ballistics import drag_constant
 from ..runtime import BallInfo, Frame, JointCommand, Skill, SkillContext, ToolInfo
 from .scene import PADDLE_RADIUS_M, cup_tool_info
-from .tasks import CatchTask, EpisodeConfig, Task, Throw
 from .world import World
 
-__all__ = ["Throw", "EpisodeConfig", "EpisodeResult", "Recording", "run_episode", "make_context", "CatchTask", "Task"]
+__all__ = ["EpisodeTask", "EpisodeOutcome", "EpisodeResult", "Recording", "run_episode", "make_context"]
 
 log = logging.getLogger(__name__)
+
+
+class EpisodeOutcome(Protocol):
+    """What :meth:`EpisodeTask.outcome` returns (:class:`vismanip.tasks.TaskOutcome`)."""
+
+    success: bool
+    metrics: dict[str, Any]
+
+    @property
+    def reason(self) -> str: ...
+
+    @property
+    def kind(self) -> str: ...
+
+
+class EpisodeTask(Protocol):
+    """What the runner needs of one episode's task (made by a task kind, :mod:`vismanip.tasks`).
+
+    ``duration_s`` bounds the episode; ``reset`` puts the objects in place after the world is
+    reset; ``after_step`` is called after every physics step and returns True to end the
+    episode early (with :attr:`ended_by` saying why); ``outcome`` scores the final state
+    (``skill_report`` lets a physical miss carry the skill's own reason, e.g. "lost");
+    ``as_dict`` describes the trial (the throw, the cup's place) for the results.
+    """
+
+    duration_s: float
+    ended_by: str
+
+    def reset(self, world: World, rng: np.random.Generator) -> None: ...
+
+    def after_step(self, world: World) -> bool: ...
+
+    def outcome(self, world: World, skill_report: dict[str, Any]) -> EpisodeOutcome: ...
+
+    def as_dict(self) -> dict[str, Any]: ...
 
 
 @dataclass
@@ -43,12 +78,16 @@ class Recording:
 
 @dataclass
 class EpisodeResult:
-    """Outcome of one episode (JSON-friendly through :meth:`as_dict`)."""
+    """Outcome of one episode (JSON-friendly through :meth:`as_dict`).
+
+    ``outcome`` is the task's outcome kind (an :class:`~vismanip.tasks.OutcomeKind` value),
+    ``reason`` its text with the detail; the task's own numbers (its headline distance among
+    them) are in ``metrics``.
+    """
 
     success: bool
     reason: str
-    catch_error_m: float | None
-    catch_error_kind: str
+    outcome: str
     clipped_commands: int
     control_cycles: int
     clip_counts: dict[str, int]
@@ -110,8 +149,7 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
 def run_episode(
     world: World,
     skill: Skill,
-    task: Task | Throw,
-    episode: EpisodeConfig | None = None,
+    task: EpisodeTask,
     rng: np.random.Generator | None = None,
     q0: np.ndarray | None = None,
     record: bool = False,
@@ -124,108 +162,130 @@ def run_episode(
     ----------
     world : the lab (reset here).
     skill : the skill under test.
-    task : what the episode is; a :class:`Throw` is shorthand for ``CatchTask(throw, episode)``.
-    episode : end and success criteria of the shorthand catching task.
+    task : what the episode is (an :class:`EpisodeTask`, e.g. ``vismanip.tasks.catch.CatchTask``).
     rng : randomness of this episode (camera noise, drops, skill's rng).
     q0 : initial joint positions (default: the arm's home).
     record : keep trajectories, camera frames and observer images for videos and plots.
+    observer_rate_hz : frame rate of the recorded outside view.
+    extras : ``SkillContext.extras`` (what the task kind tells skills).
     """
     wall0 = time.perf_counter()
-    if isinstance(task, Throw):
-        task = CatchTask(task, episode)
     rng = rng or np.random.default_rng(0)
     world.reset(q0, rng=np.random.default_rng(rng.integers(2**63)))
     task.reset(world, np.random.default_rng(rng.integers(2**63)))
     ctx = make_context(world, skill, np.random.default_rng(rng.integers(2**63)), extras)
     skill.reset(ctx)
-    dt = world.dt
-    spc = world.parts.physics.steps_per_control
-    n_steps = int(math.ceil(task.duration_s / dt - 1e-9))
-    rec = Recording() if record else None
-    obs_every = max(1, int(round(1.0 / (observer_rate_hz * dt))))
+    loop = _EpisodeLoop(world, skill, record, observer_rate_hz)
+    loop.run(task)
+    return loop.result(task, wall0)
 
-    queue: list[Frame] = []
-    timing = {"physics": 0.0, "render": 0.0, "skill": 0.0}
-    cycles = 0
-    delivered = 0
-    # a skill that declares it never looks at images (the oracle) gets none rendered, which
-    # saves the render time in campaigns; recorded episodes always render them
-    render_cameras = record or getattr(skill, "uses_cameras", True)
 
-    def cameras_after_step() -> None:
-        nonlocal delivered
-        if not world.cameras or not render_cameras:
+class _EpisodeLoop:
+    """The stepping of one episode: frames in flight, control cycles, timings, recording."""
+
+    def __init__(self, world: World, skill: Skill, record: bool, observer_rate_hz: float) -> None:
+        self.world = world
+        self.skill = skill
+        self.rec = Recording() if record else None
+        self.obs_every = max(1, int(round(1.0 / (observer_rate_hz * world.dt))))
+        self.queue: list[Frame] = []
+        self.timing = {"physics": 0.0, "render": 0.0, "skill": 0.0}
+        self.cycles = 0
+        self.delivered = 0
+        # a skill that declares it never looks at images (the oracle) gets none rendered, which
+        # saves the render time in campaigns; recorded episodes always render them
+        self.render_cameras = record or getattr(skill, "uses_cameras", True)
+
+    def run(self, task: EpisodeTask) -> None:
+        world = self.world
+        spc = world.parts.physics.steps_per_control
+        n_steps = int(math.ceil(task.duration_s / world.dt - 1e-9))
+        self._cameras_after_step()
+        for step in range(n_steps):
+            if step % spc == 0:
+                self._control_cycle(world.time)
+            t0 = time.perf_counter()
+            world.step()
+            self.timing["physics"] += time.perf_counter() - t0
+            self._cameras_after_step()
+            if self.rec is not None and world.step_count % self.obs_every == 0:
+                self._record_observer()
+            if task.after_step(world):
+                break
+
+    def _cameras_after_step(self) -> None:
+        """Render the frames whose capture falls in the last step; queue them until arrival."""
+        world = self.world
+        if not world.cameras or not self.render_cameras:
             return
         t0 = time.perf_counter()
         for cam in world.cameras.values():
             for f in cam.on_step(world.step_count, world.data, world.renderer):
-                queue.append(f)
-                if rec is not None:
-                    rec.camera_frames.setdefault(f.camera_name, []).append(f)
-        timing["render"] += time.perf_counter() - t0
+                self.queue.append(f)
+                if self.rec is not None:
+                    self.rec.camera_frames.setdefault(f.camera_name, []).append(f)
+        self.timing["render"] += time.perf_counter() - t0
 
-    cameras_after_step()
-    for step in range(n_steps):
-        t = world.time
-        if step % spc == 0:
-            cycles += 1
-            ready = [f for f in queue if f.t_arrival_s <= t + 1e-9]
-            if ready:
-                queue = [f for f in queue if f.t_arrival_s > t + 1e-9]
-                delivered += len(ready)
-            state = world.arm_state()
-            t0 = time.perf_counter()
-            cmd = skill.step(state, ready)
-            timing["skill"] += time.perf_counter() - t0
-            if not isinstance(cmd, JointCommand):
-                raise TypeError(f"skill {skill.name!r} returned {type(cmd).__name__}, expected JointCommand")
-            world.command(cmd)
-            if rec is not None:
-                rec.t_s.append(t)
-                if world.ball_body >= 0:
-                    rec.ball_m.append(world.ball_state()[0])
-                if world.tool_site >= 0:
-                    T_tool = world.T_world_tool()
-                    rec.tool_m.append(T_tool[:3, 3].copy())
-                    rec.tool_axis.append(T_tool[:3, 2].copy())
-                rec.q.append(state.q)
+    def _control_cycle(self, t: float) -> None:
+        """Deliver the frames that have arrived, call the skill, apply its command."""
+        world = self.world
+        self.cycles += 1
+        ready = [f for f in self.queue if f.t_arrival_s <= t + 1e-9]
+        if ready:
+            self.queue = [f for f in self.queue if f.t_arrival_s > t + 1e-9]
+            self.delivered += len(ready)
+        state = world.arm_state()
         t0 = time.perf_counter()
-        world.step()
-        timing["physics"] += time.perf_counter() - t0
-        cameras_after_step()
-        if rec is not None and world.step_count % obs_every == 0:
-            t0 = time.perf_counter()
-            img, _ = world.renderer.render(
-                world.data, "observer", world.parts.render.observer_width, world.parts.render.observer_height
-            )
-            rec.observer.append((world.time, img))
-            timing["render"] += time.perf_counter() - t0
-        if task.after_step(world):
-            break
+        cmd = self.skill.step(state, ready)
+        self.timing["skill"] += time.perf_counter() - t0
+        if not isinstance(cmd, JointCommand):
+            raise TypeError(f"skill {self.skill.name!r} returned {type(cmd).__name__}, expected JointCommand")
+        world.command(cmd)
+        if self.rec is not None:
+            self._record_state(t, state.q)
 
-    report = skill.report() or {}
-    out = task.outcome(world, report)
-    metrics = dict(out.metrics)
-    frames_dropped = sum(c.frames_dropped for c in world.cameras.values())
-    return EpisodeResult(
-        success=out.success,
-        reason=out.reason,
-        catch_error_m=metrics.get("catch_error_m"),
-        catch_error_kind=str(metrics.get("catch_error_kind", "none")),
-        clipped_commands=world.filter.counts.periods_clipped,
-        control_cycles=cycles,
-        clip_counts=world.filter.counts.as_dict(),
-        ended_by=task.ended_by,
-        sim_s=world.time,
-        wall_s=time.perf_counter() - wall0,
-        timing_s=timing,
-        frames_delivered=delivered,
-        frames_dropped=frames_dropped,
-        task=task.as_dict(),
-        skill_report=report,
-        metrics=metrics,
-        recording=rec,
-        camera_paths={
-            name: (np.array(c.path_t), np.array(c.path_T).reshape(-1, 4, 4)) for name, c in world.cameras.items()
-        },
-    )
+    def _record_state(self, t: float, q: np.ndarray) -> None:
+        rec, world = self.rec, self.world
+        rec.t_s.append(t)
+        if world.ball_body >= 0:
+            rec.ball_m.append(world.ball_state()[0])
+        if world.tool_site >= 0:
+            T_tool = world.T_world_tool()
+            rec.tool_m.append(T_tool[:3, 3].copy())
+            rec.tool_axis.append(T_tool[:3, 2].copy())
+        rec.q.append(q)
+
+    def _record_observer(self) -> None:
+        world = self.world
+        t0 = time.perf_counter()
+        img, _ = world.renderer.render(
+            world.data, "observer", world.parts.render.observer_width, world.parts.render.observer_height
+        )
+        self.rec.observer.append((world.time, img))
+        self.timing["render"] += time.perf_counter() - t0
+
+    def result(self, task: EpisodeTask, wall0: float) -> EpisodeResult:
+        world = self.world
+        report = self.skill.report() or {}
+        out = task.outcome(world, report)
+        return EpisodeResult(
+            success=out.success,
+            reason=out.reason,
+            outcome=str(out.kind),
+            clipped_commands=world.filter.counts.periods_clipped,
+            control_cycles=self.cycles,
+            clip_counts=world.filter.counts.as_dict(),
+            ended_by=task.ended_by,
+            sim_s=world.time,
+            wall_s=time.perf_counter() - wall0,
+            timing_s=self.timing,
+            frames_delivered=self.delivered,
+            frames_dropped=sum(c.frames_dropped for c in world.cameras.values()),
+            task=task.as_dict(),
+            skill_report=report,
+            metrics=dict(out.metrics),
+            recording=self.rec,
+            camera_paths={
+                name: (np.array(c.path_t), np.array(c.path_T).reshape(-1, 4, 4)) for name, c in world.cameras.items()
+            },
+        )

@@ -1,46 +1,32 @@
-"""The interception task of papers/004 (Haselirad's thesis) in the lab: a thrown plastic cup,
-the CRS arm's working volume, and the scoring of an interception.
+"""The thrown cup of the interception lab (papers/004, Haselirad's thesis): the scene objects.
 
-Scene additions (scene hooks, :func:`cup_hook`, :func:`backdrop_hook`, :func:`volume_hook`):
+Scene additions (MjSpec hooks):
 
-- the thrown cup: a free body "thrown_cup" with one convex mesh, the outer frustum of a
-  plastic tumbler (bottom radius, top radius, height; the opening is not modelled: a darker
-  inside would break the uniform colour the blur analysis relies on). Contact group "ball"
-  (it touches the arm, the paddle, the floor).
-  Air drag ``F = -1/2 rho Cd A |v| v`` is applied by the task every step (the lab applies
-  drag only to its ball). A single uniform colour: the blur analysis profiles the contrast
-  against the background (papers/004, Ch. II: "the background must be clean").
-- a clean backdrop: a matte wall behind the working volume as seen from the camera, beyond
-  the Kinect's depth range (no depth return), so the RGB background is uniform;
-- the working volume as a site of type box (group 5, never rendered, not physical), so the
-  model carries the box that the task scores against.
+- :func:`cup_hook`: the thrown cup, a free body "thrown_cup" with one convex mesh, the outer
+  frustum of a plastic tumbler (bottom radius, top radius, height; the opening is not
+  modelled: a darker inside would break the uniform colour the blur analysis relies on).
+  Contact group "ball" (it touches the arm, the paddle, the floor). One uniform colour: the
+  blur analysis profiles the contrast against the background (papers/004, Ch. II: "the
+  background must be clean"). The task kind applies its air drag every step.
+- :func:`backdrop_hook`: a matte wall behind the working volume as seen from the camera,
+  beyond the Kinect's depth range (no depth return), so the RGB background is uniform;
+- :func:`volume_hook`: the working volume as a site of type box (group 5, never rendered, not
+  physical), so the model carries the box that the task scores against.
 
-:class:`InterceptTask` (the :class:`~vismanip.sim.tasks.Task` protocol) places the cup at its
-launch state, applies the drag, reads MuJoCo's contacts every physics step and scores:
-
-- success ("intercepted"): a contact between the paddle geom and the cup while the cup's
-  centre is inside the working volume (Ch. III-IV: "the robot's working volume ... the
-  end-effector is at the centre of this volume"; the issue's definition of an interception);
-- "never entered the working volume": the cup's centre was never inside the box, so no
-  interception is possible (the thesis' "operator error", Ch. IV);
-- "hit outside the working volume": the paddle touched the cup, but only outside the box;
-- "missed" (or the skill's own ``failure_reason``: "not detected", "unreachable", ...).
-
-Metrics: contact time, miss distance (the least paddle-to-cup surface distance while the cup
-was inside the volume, from ``mj_geomDistance``), time inside the volume, and the error of the
-skill's first velocity estimate against the true velocity at its capture time.
+:func:`render_cup_frame` renders one camera frame with the cup at a given state (the
+lab-rendered blur study). The interception task itself is :mod:`vismanip.tasks.intercept`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Callable
 
 import mujoco
 import numpy as np
 
-from ..config import check_positive, check_range, check_vector
+from ..config import check_range, check_vector
 from ..errors import ConfigError
 from ..robot.models.crs_catalyst5 import WorkingVolume
 from .scene import CONTACT
@@ -48,8 +34,6 @@ from .world import World
 
 __all__ = [
     "ThrownCupConfig",
-    "CupThrow",
-    "InterceptTask",
     "cup_hook",
     "backdrop_hook",
     "volume_hook",
@@ -252,318 +236,6 @@ def volume_hook(volume: WorkingVolume) -> Callable[[mujoco.MjSpec], None]:
         s.rgba = [0.2, 0.8, 0.3, 0.15]
 
     return hook
-
-
-@dataclass(frozen=True)
-class CupThrow:
-    """One throw of the cup: its state at launch (t = 0) and what the generator aimed at.
-
-    launch_position_m, launch_velocity_mps : world frame, m and m/s.
-    launch_time_s : when the cup is thrown (before it, it is parked out of sight: the system is
-        armed and sees the empty scene, Ch. IV); the other times are counted from t = 0.
-    launch_quat_wxyz : orientation of the cup at launch.
-    launch_omega_radps : angular velocity, rad/s (world frame).
-    t_entry_s : when the cup becomes detectable by the camera (in the image, in depth range).
-    t_target_s : the time the generator used for its check that the cup is inside the
-        working volume one reaction interval after the first frame (see bench.intercept).
-    velocity_at_entry_mps : the cup's velocity at ``t_entry_s`` (the Table 7 quantity).
-    feasible : whether the cup is inside the working volume one reaction interval after its
-        first frame whatever the camera clock's phase (the thesis' condition for an
-        interception to be possible; None: not checked).
-    reachable : whether, besides, the arm (from rest at its start posture) can be at the cup's
-        position by then (the rest of the thesis' condition; None: not checked).
-    clear_of_resting_arm : whether the cup's flight keeps clear of the arm at its start posture
-        (an arm that does not move would not touch it; None: not checked).
-    table7_row : the row of the thesis' Table 7 whose velocity the throw has (0-based), or -1.
-    """
-
-    launch_position_m: tuple[float, float, float]
-    launch_velocity_mps: tuple[float, float, float]
-    launch_quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    launch_omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    launch_time_s: float = 0.0
-    t_entry_s: float = float("nan")
-    t_target_s: float = float("nan")
-    velocity_at_entry_mps: tuple[float, float, float] = (float("nan"),) * 3
-    feasible: bool | None = None
-    reachable: bool | None = None
-    clear_of_resting_arm: bool | None = None
-    table7_row: int = -1
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "launch_position_m": list(self.launch_position_m),
-            "launch_velocity_mps": list(self.launch_velocity_mps),
-            "launch_quat_wxyz": list(self.launch_quat_wxyz),
-            "launch_omega_radps": list(self.launch_omega_radps),
-            "launch_time_s": self.launch_time_s,
-            "t_entry_s": self.t_entry_s,
-            "t_target_s": self.t_target_s,
-            "velocity_at_entry_mps": list(self.velocity_at_entry_mps),
-            "feasible": self.feasible,
-            "reachable": self.reachable,
-            "clear_of_resting_arm": self.clear_of_resting_arm,
-            "table7_row": self.table7_row,
-        }
-
-
-class InterceptTask:
-    """Throw the cup; success when the paddle touches it inside the working volume.
-
-    Parameters
-    ----------
-    throw : the launch state.
-    volume : the working volume (world frame).
-    cup : the cup's configuration (for the drag).
-    duration_s : the episode's length, s.
-    tail_s : the episode ends this long after the cup left the volume (or the interception).
-    contact_tolerance_m : a paddle-cup pair counts as a contact at signed distance <= this, m.
-    """
-
-    def __init__(
-        self,
-        throw: CupThrow,
-        volume: WorkingVolume,
-        cup: ThrownCupConfig | None = None,
-        duration_s: float = 0.6,
-        tail_s: float = 0.05,
-        contact_tolerance_m: float = 0.0,
-        record_truth: bool = True,
-    ) -> None:
-        check_positive("InterceptTask.duration_s", duration_s)
-        self.throw = throw
-        self.volume = volume
-        self.cup = cup or ThrownCupConfig()
-        self.duration_s = float(duration_s)
-        self.tail_s = float(tail_s)
-        self.contact_tolerance_m = float(contact_tolerance_m)
-        self.record_truth = record_truth
-        self.ended_by = "time"
-
-    # ------------------------------------------------------------------ setup
-    def _ids(self, world: World) -> None:
-        m = world.model
-        self.body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, CUP_BODY)
-        if self.body < 0:
-            raise ValueError(f"InterceptTask: the scene has no body {CUP_BODY!r} (add vismanip.sim.intercept_task.cup_hook)")
-        jnt = m.body_jntadr[self.body]
-        self.qadr = int(m.jnt_qposadr[jnt])
-        self.dadr = int(m.jnt_dofadr[jnt])
-        self.cup_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == self.body and m.geom_contype[g] != 0}
-        self.shell = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, CUP_GEOM)
-        self.paddle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "paddle")
-        if self.paddle < 0:
-            raise ValueError("InterceptTask: the scene has no paddle (robot.tool must be 'paddle')")
-        arm_bodies = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in world.scene.link_body_names}
-        arm_bodies.add(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base"))
-        self.arm_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in arm_bodies and g != self.paddle}
-        self._fromto = np.zeros(6)
-
-    PARK_M = (0.0, 40.0, 1.0)  # far behind the backdrop: out of every camera's sight
-
-    def _park(self, world: World) -> None:
-        d = world.data
-        d.qpos[self.qadr : self.qadr + 3] = self.PARK_M
-        d.qpos[self.qadr + 3 : self.qadr + 7] = [1.0, 0.0, 0.0, 0.0]
-        d.qvel[self.dadr : self.dadr + 6] = 0.0
-        d.xfrc_applied[self.body, :] = 0.0
-
-    def _launch(self, world: World) -> None:
-        d = world.data
-        th = self.throw
-        d.qpos[self.qadr : self.qadr + 3] = th.launch_position_m
-        q = np.asarray(th.launch_quat_wxyz, dtype=float)
-        d.qpos[self.qadr + 3 : self.qadr + 7] = q / np.linalg.norm(q)
-        d.qvel[self.dadr : self.dadr + 3] = th.launch_velocity_mps
-        # free-joint angular velocity is in the body frame
-        R = np.zeros(9)
-        mujoco.mju_quat2Mat(R, d.qpos[self.qadr + 3 : self.qadr + 7])
-        d.qvel[self.dadr + 3 : self.dadr + 6] = R.reshape(3, 3).T @ np.asarray(th.launch_omega_radps, dtype=float)
-        mujoco.mj_forward(world.model, d)
-        self._apply_drag(world)
-        self.launched = True
-
-    def reset(self, world: World, rng: np.random.Generator) -> None:
-        self._ids(world)
-        self._drag_c = 0.5 * self.cup.air_density * self.cup.drag_coefficient * self.cup.area_m2
-        self._launch_step = int(round(self.throw.launch_time_s / world.dt))
-        self.launched = False
-        if self._launch_step <= 0:
-            self._launch(world)
-        else:
-            self._park(world)
-            mujoco.mj_forward(world.model, world.data)
-        self.ended_by = "time"
-        self.inside_steps = 0
-        self.entered_t: float | None = None
-        self.exited_t: float | None = None
-        self.contact_t: float | None = None
-        self.contact_p: np.ndarray | None = None
-        self.contact_outside_t: float | None = None
-        self.arm_contact_t: float | None = None
-        self.miss_inside = math.inf
-        self.miss_any = math.inf
-        self.truth_t: list[float] = []
-        self.truth_p: list[list[float]] = []
-        self.truth_v: list[list[float]] = []
-        self._record(world)
-
-    def state(self, world: World) -> tuple[np.ndarray, np.ndarray]:
-        """True cup position (3,) (body origin: the centre of the frustum) and velocity (3,),
-        world frame, m and m/s."""
-        d = world.data
-        return d.qpos[self.qadr : self.qadr + 3].copy(), d.qvel[self.dadr : self.dadr + 3].copy()
-
-    def _apply_drag(self, world: World) -> None:
-        v = world.data.qvel[self.dadr : self.dadr + 3]
-        world.data.xfrc_applied[self.body, :3] = -self._drag_c * np.linalg.norm(v) * v
-
-    def _record(self, world: World) -> None:
-        if self.record_truth:
-            p, v = self.state(world)
-            self.truth_t.append(world.time)
-            self.truth_p.append(p.tolist())
-            self.truth_v.append(v.tolist())
-
-    # ------------------------------------------------------------------ per step
-    def after_step(self, world: World) -> bool:
-        d, m = world.data, world.model
-        if not self.launched:
-            if world.step_count >= self._launch_step:
-                self._launch(world)  # the state of this step; physics moves it from the next
-            else:
-                self._park(world)
-                mujoco.mj_forward(m, d)
-            self._record(world)
-            return False
-        self._apply_drag(world)  # the force acts during the next step
-        self._record(world)
-        p, _ = self.state(world)
-        t = world.time
-        inside = bool(self.volume.contains(p))
-        if inside:
-            self.inside_steps += 1
-            if self.entered_t is None:
-                self.entered_t = t
-        elif self.entered_t is not None and self.exited_t is None:
-            self.exited_t = t
-        # surface distance paddle-cup (signed; negative when they overlap)
-        dist = mujoco.mj_geomDistance(m, d, self.paddle, self.shell, 0.5, self._fromto)
-        if dist < 0.5:
-            self.miss_any = min(self.miss_any, dist)
-            if inside:
-                self.miss_inside = min(self.miss_inside, dist)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            if g1 in self.cup_geoms or g2 in self.cup_geoms:
-                other = g2 if g1 in self.cup_geoms else g1
-                if c.dist > self.contact_tolerance_m:
-                    continue
-                if other == self.paddle:
-                    if inside and self.contact_t is None:
-                        self.contact_t = t
-                        self.contact_p = p.copy()
-                    elif not inside and self.contact_outside_t is None:
-                        self.contact_outside_t = t
-                elif other in self.arm_geoms and self.arm_contact_t is None:
-                    self.arm_contact_t = t
-        if self.contact_t is not None:
-            self.ended_by = "interception"
-            return True
-        if p[2] < 0.02:
-            self.ended_by = "floor"
-            return True
-        if self.exited_t is not None and t > self.exited_t + self.tail_s and not inside:
-            self.ended_by = "left volume"
-            return True
-        return False
-
-    # ------------------------------------------------------------------ scoring
-    def truth_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """True position and velocity at ``t_s`` (linear interpolation of the per-step record)."""
-        if not self.truth_t:
-            raise ValueError("InterceptTask.truth_at: no truth recorded (record_truth=False)")
-        ts = np.asarray(self.truth_t)
-        P = np.asarray(self.truth_p)
-        V = np.asarray(self.truth_v)
-        p = np.array([np.interp(t_s, ts, P[:, k]) for k in range(3)])
-        v = np.array([np.interp(t_s, ts, V[:, k]) for k in range(3)])
-        return p, v
-
-    def _estimate_errors(self, report: dict[str, Any]) -> dict[str, Any]:
-        """Errors of the skill's first velocity estimate (``report["first_estimate"]``: t_s,
-        p_world, v_world, and which world axes it measured) against the truth."""
-        est = report.get("first_estimate")
-        out: dict[str, Any] = {}
-        if not est or not self.truth_t:
-            return out
-        t = float(est["t_s"])
-        p_true, v_true = self.truth_at(t)
-        v = np.asarray(est["v_world"], dtype=float)
-        p = np.asarray(est["p_world"], dtype=float)
-        known = np.asarray(est.get("axes_known", [True, True, True]), dtype=bool)
-        out["first_estimate_t_s"] = t
-        out["v_true_mps"] = v_true.tolist()
-        out["v_est_mps"] = v.tolist()
-        out["v_error_mps"] = float(np.linalg.norm(v - v_true))
-        if known.any():
-            vt, ve = v_true[known], v[known]
-            out["v_error_measured_axes_mps"] = float(np.linalg.norm(ve - vt))
-            nt = float(np.linalg.norm(vt))
-            out["speed_error_measured_axes"] = float(np.linalg.norm(ve) / nt - 1.0) if nt > 0 else None
-        out["p_error_m"] = float(np.linalg.norm(p - p_true))
-        return out
-
-    def outcome(self, world: World, skill_report: dict[str, Any]) -> TaskOutcomeLike:
-        from .tasks import TaskOutcome
-
-        dt = world.dt
-        success = self.contact_t is not None
-        if success:
-            reason = "intercepted"
-        elif self.entered_t is None:
-            reason = "never entered the working volume"
-        elif self.contact_outside_t is not None:
-            reason = "hit outside the working volume"
-        else:
-            reason = "missed"
-            if skill_report.get("failure_reason"):
-                reason = str(skill_report["failure_reason"])
-        if math.isfinite(self.miss_inside):
-            miss, kind = max(0.0, self.miss_inside), "paddle-cup distance inside the volume"
-        elif math.isfinite(self.miss_any):
-            miss, kind = max(0.0, self.miss_any), "paddle-cup distance (cup never inside the volume)"
-        else:
-            miss, kind = None, "none (farther than 0.5 m)"
-        metrics: dict[str, Any] = {
-            "catch_error_m": miss,
-            "catch_error_kind": kind,
-            "miss_distance_m": miss,
-            "contact_time_s": self.contact_t,
-            "contact_position_m": None if self.contact_p is None else self.contact_p.tolist(),
-            "entered_volume": self.entered_t is not None,
-            "entered_volume_t_s": self.entered_t,
-            "time_in_volume_s": self.inside_steps * dt,
-            "paddle_contact_outside_t_s": self.contact_outside_t,
-            "arm_contact_t_s": self.arm_contact_t,
-        }
-        metrics.update(self._estimate_errors(skill_report))
-        if self.record_truth:
-            step = 5
-            metrics["truth"] = {"t_s": self.truth_t[::step], "cup_m": self.truth_p[::step]}
-        return TaskOutcome(success, reason, metrics)
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "kind": "intercept",
-            **self.throw.as_dict(),
-            "volume_center_m": self.volume.center.tolist(),
-            "volume_size_m": self.volume.size.tolist(),
-        }
-
-
-TaskOutcomeLike = Any
 
 
 def render_cup_frame(

@@ -1,54 +1,51 @@
-"""Episode tasks: what is set up in the world, when an episode ends, and what counts as success.
+"""Task kind ``catch``: a ball thrown at the arm, caught in the cup on its end effector.
 
-The runner (:func:`vismanip.sim.runner.run_episode`) is task-agnostic: it steps physics,
-renders and delivers frames and calls the skill; a :class:`Task` places the objects at the
-start, watches every physics step, decides when the episode is over and scores it from the
-physical state. :class:`CatchTask` is the catching task of the lab (issue 2); other tasks
-(interception, tossing) implement the same protocol in their own modules.
+The catching task of the monocular catcher (lecture 000, "3D Monocular Robotic Ball
+Catching") and the lab's ``standard`` scenario. A trial is a throw drawn from the scenario's
+``[throw]`` table (:class:`ThrowDistribution`, :func:`sample_throw`): an arrival point uniform in
+a sphere in front of the arm, a flight time, a launch point; the launch velocity is solved
+with air drag so that the ball passes the arrival point at the flight time. The episode task
+(:class:`CatchTask`) launches the ball, watches the ball against the cup every physics step
+and scores the catch physically (the ball at rest inside the cup at the end).
+
+The kind's own analysis (:meth:`CatchKind.trial_metrics`, :meth:`CatchKind.summary`): the
+catch-point prediction error of a skill that reports its estimates, against time before
+arrival and its Cramér-Rao bound (:mod:`vismanip.tasks.catch_prediction`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..config import check_nonnegative, check_positive
-from .world import World
+from ..config import check_interval, check_nonnegative, check_positive, check_vector
+from ..estimation.ballistics import BallisticModel, drag_constant
+from ..planning.throw import solve_launch_velocity
+from ..runtime import ReportKey
+from ..sim.world import World
+from .base import OutcomeKind, TaskKind, TaskOutcome
 
-__all__ = ["Task", "TaskOutcome", "Throw", "EpisodeConfig", "CatchTask"]
+if TYPE_CHECKING:  # pragma: no cover
+    from ..bench.scenario import Scenario
+    from ..sim.runner import EpisodeResult
+
+__all__ = [
+    "CatchOutcome", "Throw", "EpisodeConfig", "CatchTask", "ThrowDistribution", "sample_throw", "CatchKind",
+]
 
 
-@dataclass(frozen=True)
-class TaskOutcome:
-    """Physical outcome: ``success``, a ``reason`` word, and task metrics (JSON-friendly)."""
+class CatchOutcome(OutcomeKind):
+    """What happened to the ball (:meth:`CatchTask.outcome`)."""
 
-    success: bool
-    reason: str
-    metrics: dict[str, Any] = field(default_factory=dict)
-
-
-class Task(Protocol):
-    """One episode's setup and scoring.
-
-    ``duration_s`` bounds the episode; ``reset`` puts the objects in place after the world is
-    reset; ``after_step`` is called after every physics step and returns True to end the
-    episode early (with :attr:`ended_by` saying why); ``outcome`` scores the final state
-    (``skill_report`` lets a physical miss carry the skill's own reason, e.g. "lost").
-    """
-
-    duration_s: float
-    ended_by: str
-
-    def reset(self, world: World, rng: np.random.Generator) -> None: ...
-
-    def after_step(self, world: World) -> bool: ...
-
-    def outcome(self, world: World, skill_report: dict[str, Any]) -> TaskOutcome: ...
-
-    def as_dict(self) -> dict[str, Any]: ...
+    CAUGHT = "caught"
+    NOT_AT_REST = "not at rest"
+    BOUNCED_OUT = "bounced out"
+    HIT_RIM = "hit rim"
+    MISSED = "missed"
+    SKILL_GAVE_UP = "the skill gave up"  # a miss with the skill's own reason: lost, unreachable, ...
 
 
 @dataclass(frozen=True)
@@ -99,10 +96,12 @@ class CatchTask:
     the axis); when it never does, the closest approach of the ball centre to the centre of the
     opening is reported instead (``catch_error_kind``). Reasons: caught, not at rest, bounced
     out (it was inside), hit rim, missed (or the skill's own reason for a miss: lost,
-    unreachable, no estimate).
+    unreachable, no estimate: :attr:`CatchOutcome.SKILL_GAVE_UP`).
     """
 
-    def __init__(self, throw: Throw, episode: EpisodeConfig | None = None, record_truth: bool = True, end_on_floor: bool = True) -> None:
+    def __init__(
+        self, throw: Throw, episode: EpisodeConfig | None = None, record_truth: bool = True, end_on_floor: bool = True
+    ) -> None:
         self.throw = throw
         self.end_on_floor = end_on_floor
         self.episode = episode or EpisodeConfig()
@@ -157,29 +156,116 @@ class CatchTask:
         radial = math.hypot(rel[0], rel[1])
         inside = radial < cup.inner_radius_m and -cup.inner_depth_m <= rel[2] <= 0.0
         v_rel = float(np.linalg.norm(v_ball - world.point_velocity(world.tool_site, p_ball)))
-        success = False
+        success, detail = False, ""
         if inside and v_rel < self.episode.rest_speed_mps:
-            success, reason = True, "caught"
+            success, kind = True, CatchOutcome.CAUGHT
         elif inside:
-            reason = "not at rest"
+            kind = CatchOutcome.NOT_AT_REST
         elif self.entered:
-            reason = "bounced out"
+            kind = CatchOutcome.BOUNCED_OUT
         elif self.rim_error is not None and self.rim_error < cup.inner_radius_m + cup.wall_thickness_m + self.ball_r:
-            reason = "hit rim"
+            kind = CatchOutcome.HIT_RIM
+        elif skill_report.get(ReportKey.FAILURE_REASON):
+            kind, detail = CatchOutcome.SKILL_GAVE_UP, str(skill_report[ReportKey.FAILURE_REASON])
         else:
-            reason = "missed"
-        if not success and reason == "missed" and skill_report.get("failure_reason"):
-            reason = str(skill_report["failure_reason"])
+            kind = CatchOutcome.MISSED
         if self.rim_error is not None:
-            err, kind = self.rim_error, "rim crossing"
+            err, err_kind = self.rim_error, "rim crossing"
         elif math.isfinite(self.closest):
-            err, kind = self.closest, "closest approach"
+            err, err_kind = self.closest, "closest approach"
         else:
-            err, kind = None, "none"
-        metrics: dict[str, Any] = {"catch_error_m": err, "catch_error_kind": kind, "relative_speed_mps": v_rel}
+            err, err_kind = None, "none"
+        metrics: dict[str, Any] = {"catch_error_m": err, "catch_error_kind": err_kind, "relative_speed_mps": v_rel}
         if self.record_truth:
             metrics["truth"] = {"t_s": self.truth_t, "ball_m": self.truth_p}
-        return TaskOutcome(success, reason, metrics)
+        return TaskOutcome(success=success, kind=kind, detail=detail, metrics=metrics)
 
     def as_dict(self) -> dict[str, Any]:
         return {"kind": "catch", **self.throw.as_dict()}
+
+
+@dataclass(frozen=True)
+class ThrowDistribution:
+    """Where throws start and end (a scenario's ``[throw]`` table).
+
+    arrival_center_m, arrival_radius_m : arrival points uniform in this sphere, m.
+    flight_time_s : flight time from launch to arrival, uniform in [min, max], s.
+    launch_x_m, launch_y_m, launch_z_m : launch point, each uniform in [min, max], m.
+    """
+
+    arrival_center_m: tuple[float, float, float] = (0.55, 0.0, 0.55)
+    arrival_radius_m: float = 0.20
+    flight_time_s: tuple[float, float] = (0.8, 1.1)
+    launch_x_m: tuple[float, float] = (3.0, 4.0)
+    launch_y_m: tuple[float, float] = (-0.5, 0.5)
+    launch_z_m: tuple[float, float] = (1.0, 1.6)
+
+    def __post_init__(self) -> None:
+        check_vector("throw.arrival_center_m", self.arrival_center_m, 3)
+        check_nonnegative("throw.arrival_radius_m", self.arrival_radius_m)
+        check_interval("throw.flight_time_s", self.flight_time_s, 0.05, 10.0)
+        check_interval("throw.launch_x_m", self.launch_x_m)
+        check_interval("throw.launch_y_m", self.launch_y_m)
+        check_interval("throw.launch_z_m", self.launch_z_m, 0.0)
+
+
+def sample_throw(scenario: Scenario, rng: np.random.Generator) -> Throw:
+    """A random throw of the scenario's distribution, its launch velocity solved with drag."""
+    d = scenario.throw
+    u = rng.normal(size=3)
+    u /= np.linalg.norm(u)
+    r = d.arrival_radius_m * rng.random() ** (1.0 / 3.0)  # uniform in the ball's volume
+    arrival = np.asarray(d.arrival_center_m) + r * u
+    dt = scenario.physics.timestep_s
+    T = round(rng.uniform(*d.flight_time_s) / dt) * dt  # a whole number of physics steps
+    launch = np.array([rng.uniform(*d.launch_x_m), rng.uniform(*d.launch_y_m), rng.uniform(*d.launch_z_m)])
+    b = scenario.ball
+    # the lab integrates with RK4 at the physics step (drag held over a step), which follows
+    # the continuous model to well under a millimetre (tests/sim/test_ball_flight.py)
+    model = BallisticModel(drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density), scenario.physics.gravity)
+    sol = solve_launch_velocity(model, launch, arrival, T, tol_m=1e-6)
+    if not sol.success:  # pragma: no cover - the shooting converges for every sane throw
+        raise RuntimeError(f"throw solver failed: {sol.reason}")
+    if not all(math.isfinite(v) for v in sol.v0):
+        raise RuntimeError("throw solver returned a non-finite velocity")
+    return Throw(tuple(launch), tuple(float(v) for v in sol.v0), tuple(arrival), float(T))
+
+
+def catch_prediction_metrics(scenario: Scenario, episode: EpisodeResult) -> dict[str, Any]:
+    """The prediction error of a catching episode against time before arrival, with its bound
+    (:func:`vismanip.tasks.catch_prediction.analyse_catch_episode`); {} without a hand camera."""
+    from ..sim.camera import intrinsics_of
+    from .catch_prediction import analyse_catch_episode
+
+    hand = [c for c in scenario.cameras if c.mount == "hand"]
+    if not hand:
+        return {}
+    b = scenario.ball
+    use_radius = bool(episode.skill_report.get(ReportKey.USE_RADIUS, False))
+    return analyse_catch_episode(
+        episode, intrinsics_of(hand[0]), hand[0].name, b.radius_m,
+        drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density), scenario.physics.gravity, use_radius,
+    )
+
+
+class CatchKind(TaskKind):
+    """Task kind ``catch`` (see module doc): no ``[task_options]``; the ``[throw]`` and
+    ``[episode]`` tables of the scenario say what a trial is."""
+
+    name = "catch"
+    description = "a ball thrown at the arm, caught in the cup on its end effector"
+
+    def sample(self, scenario: Scenario, rng: np.random.Generator) -> CatchTask:
+        return CatchTask(sample_throw(scenario, rng), scenario.episode)
+
+    def trial_metrics(self, scenario: Scenario, episode: EpisodeResult) -> dict[str, Any]:
+        if not episode.skill_report.get(ReportKey.PREDICTIONS):
+            return {}
+        return {"prediction": catch_prediction_metrics(scenario, episode)}
+
+    def summary(self, per_trial_metrics: list[dict[str, Any]]) -> dict[str, Any] | None:
+        from .catch_prediction import summarise_predictions
+
+        if not any("prediction" in m for m in per_trial_metrics):
+            return None
+        return {"prediction": summarise_predictions(per_trial_metrics)}

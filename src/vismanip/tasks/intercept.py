@@ -1,7 +1,9 @@
 """Task kind "intercept": the thrown-cup interception of papers/004 (Haselirad's thesis).
 
 Scenario ``kinect-intercept`` (``bench/scenarios/kinect-intercept.toml``) uses it. The
-``[task_options]`` table is :class:`InterceptOptions`.
+``[task_options]`` table is :class:`InterceptOptions`; the scene objects (the cup, the
+backdrop, the working-volume site) are :mod:`vismanip.sim.thrown_cup`'s; an episode is an
+:class:`InterceptTask` (scoring in its docstring).
 
 Throws (:func:`sample_cup_throw`)
 ---------------------------------
@@ -57,50 +59,51 @@ sampled ones *conditioned on the set-up admitting them*: a cup flying along y fa
 volume is deep cannot be seen and still be in the volume 0.1 s later, whatever the operator
 does. :func:`throw_statistics` reports the accepted spread; every throw records whether it
 met step 4 (``feasible``), also when step 4 is not required.
-
-Lab-rendered blur study (:func:`blur_study`)
--------------------------------------------
-The cup placed in the lab at a known state (speed and direction in the image plane), one frame
-of the scenario's camera rendered exactly as in an episode (sub-frame accumulation, depth
-noise), the depth detector and the blur estimator run on it and compared with the truth.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field, replace
-from typing import Any, Literal
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, Literal
 
+import mujoco
 import numpy as np
 
-from ..camera.pinhole import PinholeCamera
 from ..config import check_interval, check_nonnegative, check_positive, check_range, check_vector, from_dict
+from ..camera.pinhole import PinholeCamera
 from ..errors import ConfigError
+from ..planning.interception import time_to_reach
 from ..robot.kinematics import fk, link_capsules
 from ..robot.models import get_robot
 from ..robot.models.crs_catalyst5 import WorkingVolume, crs_working_volume
-from ..planning.interception import time_to_reach
+from ..runtime import ReportKey
 from ..sim.camera import capture_schedule, intrinsics_of
-from ..sim.intercept_task import CupThrow, InterceptTask, ThrownCupConfig, backdrop_hook, cup_hook, volume_hook
 from ..sim.scene import PADDLE_RADIUS_M, PADDLE_THICKNESS_M, camera_mount_T
+from ..sim.thrown_cup import CUP_BODY, CUP_GEOM, ThrownCupConfig, backdrop_hook, cup_hook, volume_hook
+from ..sim.world import World
 from ..spatial import inv_T
 from ..vision.self_filter import distance_to_capsules
+from .base import OutcomeKind, TaskKind, TaskOutcome
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..bench.scenario import Scenario
 
 __all__ = [
     "TABLE7_VELOCITIES_MPS",
+    "TABLE7_SUCCESS",
     "InterceptOptions",
     "options_of",
-    "scene_hooks",
-    "make_task",
-    "skill_extras",
     "sample_cup_throw",
     "working_volume_of",
     "detection_camera",
-    "throw_statistics",
-    "intercept_breakdown",
-    "BlurStudyRow",
-    "blur_study",
+    "table7_std",
+    "random_quaternions",
+    "CupThrow",
+    "InterceptTask",
+    "InterceptOutcome",
+    "InterceptKind",
 ]
 
 log = logging.getLogger(__name__)
@@ -116,7 +119,7 @@ TABLE7_VELOCITIES_MPS = np.array([
 TABLE7_SUCCESS = np.array([1, 1, 0, 1, 1, 0, 1, 1, 1, 1, 1, 1, 0, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 0], dtype=bool)
 
 
-def _table7_std() -> tuple[float, float, float]:
+def table7_std() -> tuple[float, float, float]:
     # RMS about zero (the thesis: the directions are symmetric)
     return tuple(float(x) for x in np.sqrt(np.mean(TABLE7_VELOCITIES_MPS**2, axis=0)))
 
@@ -159,7 +162,7 @@ class InterceptOptions:
 
     cup: ThrownCupConfig = field(default_factory=ThrownCupConfig)
     reaction_s: float = 0.1
-    velocity_std_mps: tuple[float, float, float] = field(default_factory=_table7_std)
+    velocity_std_mps: tuple[float, float, float] = field(default_factory=table7_std)
     component_max_mps: float = 7.5
     speed_range_mps: tuple[float, float] = (2.0, 9.0)
     volume_margin_m: float = 0.02
@@ -255,17 +258,6 @@ def _observer_hook(eye, target):
     return hook
 
 
-def scene_hooks(scenario) -> list:
-    """The cup, the working volume (a hidden site), the backdrop, an observer view of the arm."""
-    opt = options_of(scenario)
-    vol = working_volume_of(scenario)
-    hooks = [cup_hook(opt.cup), volume_hook(vol)]
-    if opt.backdrop:
-        hooks.append(backdrop_hook((vol.center[0], opt.backdrop_y_m, 1.5), (0.0, -1.0, 0.0), (8.0, 3.0)))
-    hooks.append(_observer_hook((1.55, -1.35, 1.15), (0.35, 0.05, 0.45)))
-    return hooks
-
-
 # ---------------------------------------------------------------------------- throws
 def _step_forward(p: np.ndarray, v: np.ndarray, g: np.ndarray, k: float, dt: float):
     """One step of the lab's flight (semi-implicit Euler, drag at the step's start velocity)."""
@@ -304,7 +296,7 @@ def _near_capsules(P: np.ndarray, a: np.ndarray, b: np.ndarray, r: np.ndarray) -
     return distance_to_capsules(P.reshape(-1, 3), list(zip(a, b, r))).reshape(P.shape[:2]) < 0.0
 
 
-def _random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
+def random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     q = rng.normal(size=(n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
@@ -516,7 +508,7 @@ def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptio
             velocities_rejected += 1
             continue
         P, V, c, ie_, il_, feasible, reachable, clear, d0 = found
-        quat = _random_quaternions(rng, 1)[0]
+        quat = random_quaternions(rng, 1)[0]
         axis = rng.normal(size=3)
         omega = axis / np.linalg.norm(axis) * rng.uniform(0.0, opt.spin_max_radps)
         t_entry = (ie_ - il_) * dt
@@ -548,218 +540,387 @@ def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptio
     )
 
 
-def make_task(scenario, rng: np.random.Generator) -> InterceptTask:
-    """One interception episode: a throw of :func:`sample_cup_throw` scored by
-    :class:`~vismanip.sim.intercept_task.InterceptTask`."""
-    opt = options_of(scenario)
-    throw, _ = sample_cup_throw(scenario, rng, opt)
-    frame = 1.0 / detection_camera(scenario).rate_hz
-    duration = throw.t_target_s + frame + opt.after_target_s
-    return InterceptTask(throw, working_volume_of(scenario), opt.cup, duration_s=duration, tail_s=opt.tail_s)
+# ---------------------------------------------------------------------------- the episode
+@dataclass(frozen=True)
+class CupThrow:
+    """One throw of the cup: its state at launch (t = 0) and what the generator aimed at.
+
+    launch_position_m, launch_velocity_mps : world frame, m and m/s.
+    launch_time_s : when the cup is thrown (before it, it is parked out of sight: the system is
+        armed and sees the empty scene, Ch. IV); the other times are counted from t = 0.
+    launch_quat_wxyz : orientation of the cup at launch.
+    launch_omega_radps : angular velocity, rad/s (world frame).
+    t_entry_s : when the cup becomes detectable by the camera (in the image, in depth range).
+    t_target_s : the time the generator used for its check that the cup is inside the
+        working volume one reaction interval after the first frame (:func:`sample_cup_throw`).
+    velocity_at_entry_mps : the cup's velocity at ``t_entry_s`` (the Table 7 quantity).
+    feasible : whether the cup is inside the working volume one reaction interval after its
+        first frame whatever the camera clock's phase (the thesis' condition for an
+        interception to be possible; None: not checked).
+    reachable : whether, besides, the arm (from rest at its start posture) can be at the cup's
+        position by then (the rest of the thesis' condition; None: not checked).
+    clear_of_resting_arm : whether the cup's flight keeps clear of the arm at its start posture
+        (an arm that does not move would not touch it; None: not checked).
+    table7_row : the row of the thesis' Table 7 whose velocity the throw has (0-based), or -1.
+    """
+
+    launch_position_m: tuple[float, float, float]
+    launch_velocity_mps: tuple[float, float, float]
+    launch_quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    launch_omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    launch_time_s: float = 0.0
+    t_entry_s: float = float("nan")
+    t_target_s: float = float("nan")
+    velocity_at_entry_mps: tuple[float, float, float] = (float("nan"),) * 3
+    feasible: bool | None = None
+    reachable: bool | None = None
+    clear_of_resting_arm: bool | None = None
+    table7_row: int = -1
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "launch_position_m": list(self.launch_position_m),
+            "launch_velocity_mps": list(self.launch_velocity_mps),
+            "launch_quat_wxyz": list(self.launch_quat_wxyz),
+            "launch_omega_radps": list(self.launch_omega_radps),
+            "launch_time_s": self.launch_time_s,
+            "t_entry_s": self.t_entry_s,
+            "t_target_s": self.t_target_s,
+            "velocity_at_entry_mps": list(self.velocity_at_entry_mps),
+            "feasible": self.feasible,
+            "reachable": self.reachable,
+            "clear_of_resting_arm": self.clear_of_resting_arm,
+            "table7_row": self.table7_row,
+        }
 
 
-def skill_extras(scenario, task) -> dict:
-    """What the interception skills may know about the set-up (no truth): the working volume,
-    the predefined interval, the detection camera's name and the object's nominal size."""
-    opt = options_of(scenario)
-    vol = working_volume_of(scenario)
-    cam = detection_camera(scenario)
-    return {
-        "working_volume_center_m": vol.center.tolist(),
-        "working_volume_size_m": vol.size.tolist(),
-        "reaction_s": opt.reaction_s,
-        "camera": cam.name,
-        "exposure_s": cam.exposure_s,
-        # the lab renders the depth image at the sub-frame nearest mid-exposure (sim/camera.py)
-        "depth_exposure_fraction": 0.5,
-        "depth_noise_coeff": cam.depth_noise_coeff,
-        "depth_range_m": list(cam.depth_range_m),
-        "object_radius_m": opt.cup.mean_radius_m,
-    }
+class InterceptTask:
+    """Throw the cup; success when the paddle touches it inside the working volume.
 
+    Every physics step the task applies the cup's air drag ``F = -1/2 rho Cd A |v| v`` (the lab
+    applies drag only to its ball), reads MuJoCo's contacts and scores (:class:`InterceptOutcome`):
 
-def _spread(V: np.ndarray) -> dict[str, Any]:
-    """RMS about zero and largest magnitude of each component of the velocities V (N, 3), m/s,
-    beside Table 7's."""
-    return {
-        "rms_mps": np.sqrt(np.mean(V**2, axis=0)).tolist(),
-        "abs_max_mps": np.max(np.abs(V), axis=0).tolist(),
-        "table7_rms_mps": list(_table7_std()),
-        "table7_abs_max_mps": np.max(np.abs(TABLE7_VELOCITIES_MPS), axis=0).tolist(),
-        "table7_successful_rms_mps": np.sqrt(np.mean(TABLE7_VELOCITIES_MPS[TABLE7_SUCCESS] ** 2, axis=0)).tolist(),
-    }
+    - success ("intercepted"): a contact between the paddle geom and the cup while the cup's
+      centre is inside the working volume (Ch. III-IV: "the robot's working volume ... the
+      end-effector is at the centre of this volume");
+    - "never entered the working volume": the cup's centre was never inside the box, so no
+      interception is possible (the thesis' "operator error", Ch. IV);
+    - "hit outside the working volume": the paddle touched the cup, but only outside the box;
+    - "missed" (or the skill's own ``failure_reason``: "not detected", "unreachable", ...).
 
-
-def throw_statistics(throws: list[CupThrow]) -> dict[str, Any]:
-    """Spread of the velocity at entry of accepted throws against Table 7's (m/s)."""
-    V = np.array([t.velocity_at_entry_mps for t in throws])
-    speed = np.linalg.norm(V, axis=1)
-    return {
-        "n": len(throws),
-        **_spread(V),
-        "speed_median_mps": float(np.median(speed)),
-        "speed_range_mps": [float(np.min(speed)), float(np.max(speed))],
-    }
-
-
-def intercept_breakdown(per_trial: list[dict[str, Any]]) -> dict[str, Any]:
-    """Outcomes of an interception campaign split by the throws' own properties: the thesis'
-    condition (``feasible``: inside the volume one reaction interval after the first frame;
-    ``reachable``: and where the arm can be by then), the accepted velocity spread, and, for
-    throws with Table 7's velocities, the outcome per row beside the thesis' own.
+    Metrics: contact time, miss distance (the least paddle-to-cup surface distance while the
+    cup was inside the volume, from ``mj_geomDistance``), time inside the volume, and the error
+    of the skill's first velocity estimate against the true velocity at its capture time.
 
     Parameters
     ----------
-    per_trial : the ``per_trial`` entries of :meth:`CampaignResult.as_dict` (``task`` holds the
-        throw, ``success`` the outcome).
-    """
-    def rate(sel: list[dict[str, Any]]) -> dict[str, Any]:
-        k = sum(bool(t["success"]) for t in sel)
-        return {"trials": len(sel), "successes": k, "success_rate": k / len(sel) if sel else None}
-
-    out: dict[str, Any] = {"all": rate(per_trial)}
-    for key in ("feasible", "reachable", "clear_of_resting_arm"):
-        known = [t for t in per_trial if t["task"].get(key) is not None]
-        if known:
-            out[key] = rate([t for t in known if t["task"][key]])
-            out[f"not_{key}"] = rate([t for t in known if not t["task"][key]])
-    V = np.array([t["task"]["velocity_at_entry_mps"] for t in per_trial if "velocity_at_entry_mps" in t["task"]], dtype=float)
-    if V.size:
-        out["velocity_spread"] = _spread(V)
-    rows = [t for t in per_trial if t["task"].get("table7_row", -1) >= 0]
-    if rows:
-        per_row = []
-        for r in range(len(TABLE7_VELOCITIES_MPS)):
-            sel = [t for t in rows if t["task"]["table7_row"] == r]
-            per_row.append({"row": r + 1, "velocity_mps": TABLE7_VELOCITIES_MPS[r].tolist(), "thesis_success": bool(TABLE7_SUCCESS[r]), **rate(sel)})
-        out["table7_rows"] = per_row
-        ok = [p for p in per_row if p["trials"]]
-        out["table7_row_mean_success_rate"] = float(np.mean([p["success_rate"] for p in ok])) if ok else None
-        out["thesis_success_rate"] = float(TABLE7_SUCCESS.mean())
-    return out
-
-
-# ---------------------------------------------------------------------------- blur study
-@dataclass(frozen=True)
-class BlurStudyRow:
-    """One lab-rendered frame of :func:`blur_study`.
-
-    speed_mps, direction_deg : the truth in the image plane (direction from the image's u axis
-        towards v), m/s and degrees; depth_m : the cup's depth.
-    speed_error : estimated in-plane speed / true in-plane speed - 1 (eq. 17; NaN on failure).
-    speed_error_lin : the same with eq. 22 (theta = 0).
-    direction_error_deg : angle between the estimated and the true motion axis.
-    theta_deg : eqs. 14-15's angle used.
-    regime, reason : the estimator's regime, or its failure reason.
+    throw : the launch state.
+    volume : the working volume (world frame).
+    cup : the cup's configuration (for the drag).
+    duration_s : the episode's length, s.
+    tail_s : the episode ends this long after the cup left the volume (or the interception).
+    contact_tolerance_m : a paddle-cup pair counts as a contact at signed distance <= this, m.
     """
 
-    speed_mps: float
-    direction_deg: float
-    depth_m: float
-    speed_error: float
-    speed_error_lin: float
-    direction_error_deg: float
-    theta_deg: float
-    regime: str
-    reason: str
-    uv_px: tuple[float, float] = (float("nan"), float("nan"))
-    quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    def __init__(
+        self,
+        throw: CupThrow,
+        volume: WorkingVolume,
+        cup: ThrownCupConfig | None = None,
+        duration_s: float = 0.6,
+        tail_s: float = 0.05,
+        contact_tolerance_m: float = 0.0,
+        record_truth: bool = True,
+    ) -> None:
+        check_positive("InterceptTask.duration_s", duration_s)
+        self.throw = throw
+        self.volume = volume
+        self.cup = cup or ThrownCupConfig()
+        self.duration_s = float(duration_s)
+        self.tail_s = float(tail_s)
+        self.contact_tolerance_m = float(contact_tolerance_m)
+        self.record_truth = record_truth
+        self.ended_by = "time"
+
+    # ------------------------------------------------------------------ setup
+    def _ids(self, world: World) -> None:
+        m = world.model
+        self.body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, CUP_BODY)
+        if self.body < 0:
+            raise ValueError(f"InterceptTask: the scene has no body {CUP_BODY!r} (add vismanip.sim.thrown_cup.cup_hook)")
+        jnt = m.body_jntadr[self.body]
+        self.qadr = int(m.jnt_qposadr[jnt])
+        self.dadr = int(m.jnt_dofadr[jnt])
+        self.cup_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] == self.body and m.geom_contype[g] != 0}
+        self.shell = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, CUP_GEOM)
+        self.paddle = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "paddle")
+        if self.paddle < 0:
+            raise ValueError("InterceptTask: the scene has no paddle (robot.tool must be 'paddle')")
+        arm_bodies = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in world.scene.link_body_names}
+        arm_bodies.add(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base"))
+        self.arm_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in arm_bodies and g != self.paddle}
+        self._fromto = np.zeros(6)
+
+    PARK_M = (0.0, 40.0, 1.0)  # far behind the backdrop: out of every camera's sight
+
+    def _park(self, world: World) -> None:
+        d = world.data
+        d.qpos[self.qadr : self.qadr + 3] = self.PARK_M
+        d.qpos[self.qadr + 3 : self.qadr + 7] = [1.0, 0.0, 0.0, 0.0]
+        d.qvel[self.dadr : self.dadr + 6] = 0.0
+        d.xfrc_applied[self.body, :] = 0.0
+
+    def _launch(self, world: World) -> None:
+        d = world.data
+        th = self.throw
+        d.qpos[self.qadr : self.qadr + 3] = th.launch_position_m
+        q = np.asarray(th.launch_quat_wxyz, dtype=float)
+        d.qpos[self.qadr + 3 : self.qadr + 7] = q / np.linalg.norm(q)
+        d.qvel[self.dadr : self.dadr + 3] = th.launch_velocity_mps
+        # free-joint angular velocity is in the body frame
+        R = np.zeros(9)
+        mujoco.mju_quat2Mat(R, d.qpos[self.qadr + 3 : self.qadr + 7])
+        d.qvel[self.dadr + 3 : self.dadr + 6] = R.reshape(3, 3).T @ np.asarray(th.launch_omega_radps, dtype=float)
+        mujoco.mj_forward(world.model, d)
+        self._apply_drag(world)
+        self.launched = True
+
+    def reset(self, world: World, rng: np.random.Generator) -> None:
+        self._ids(world)
+        self._drag_c = 0.5 * self.cup.air_density * self.cup.drag_coefficient * self.cup.area_m2
+        self._launch_step = int(round(self.throw.launch_time_s / world.dt))
+        self.launched = False
+        if self._launch_step <= 0:
+            self._launch(world)
+        else:
+            self._park(world)
+            mujoco.mj_forward(world.model, world.data)
+        self.ended_by = "time"
+        self.inside_steps = 0
+        self.entered_t: float | None = None
+        self.exited_t: float | None = None
+        self.contact_t: float | None = None
+        self.contact_p: np.ndarray | None = None
+        self.contact_outside_t: float | None = None
+        self.arm_contact_t: float | None = None
+        self.miss_inside = math.inf
+        self.miss_any = math.inf
+        self.truth_t: list[float] = []
+        self.truth_p: list[list[float]] = []
+        self.truth_v: list[list[float]] = []
+        self._record(world)
+
+    def state(self, world: World) -> tuple[np.ndarray, np.ndarray]:
+        """True cup position (3,) (body origin: the centre of the frustum) and velocity (3,),
+        world frame, m and m/s."""
+        d = world.data
+        return d.qpos[self.qadr : self.qadr + 3].copy(), d.qvel[self.dadr : self.dadr + 3].copy()
+
+    def _apply_drag(self, world: World) -> None:
+        v = world.data.qvel[self.dadr : self.dadr + 3]
+        world.data.xfrc_applied[self.body, :3] = -self._drag_c * np.linalg.norm(v) * v
+
+    def _record(self, world: World) -> None:
+        if self.record_truth:
+            p, v = self.state(world)
+            self.truth_t.append(world.time)
+            self.truth_p.append(p.tolist())
+            self.truth_v.append(v.tolist())
+
+    # ------------------------------------------------------------------ per step
+    def after_step(self, world: World) -> bool:
+        d, m = world.data, world.model
+        if not self.launched:
+            if world.step_count >= self._launch_step:
+                self._launch(world)  # the state of this step; physics moves it from the next
+            else:
+                self._park(world)
+                mujoco.mj_forward(m, d)
+            self._record(world)
+            return False
+        self._apply_drag(world)  # the force acts during the next step
+        self._record(world)
+        p, _ = self.state(world)
+        t = world.time
+        inside = bool(self.volume.contains(p))
+        if inside:
+            self.inside_steps += 1
+            if self.entered_t is None:
+                self.entered_t = t
+        elif self.entered_t is not None and self.exited_t is None:
+            self.exited_t = t
+        # surface distance paddle-cup (signed; negative when they overlap)
+        dist = mujoco.mj_geomDistance(m, d, self.paddle, self.shell, 0.5, self._fromto)
+        if dist < 0.5:
+            self.miss_any = min(self.miss_any, dist)
+            if inside:
+                self.miss_inside = min(self.miss_inside, dist)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if g1 in self.cup_geoms or g2 in self.cup_geoms:
+                other = g2 if g1 in self.cup_geoms else g1
+                if c.dist > self.contact_tolerance_m:
+                    continue
+                if other == self.paddle:
+                    if inside and self.contact_t is None:
+                        self.contact_t = t
+                        self.contact_p = p.copy()
+                    elif not inside and self.contact_outside_t is None:
+                        self.contact_outside_t = t
+                elif other in self.arm_geoms and self.arm_contact_t is None:
+                    self.arm_contact_t = t
+        if self.contact_t is not None:
+            self.ended_by = "interception"
+            return True
+        if p[2] < 0.02:
+            self.ended_by = "floor"
+            return True
+        if self.exited_t is not None and t > self.exited_t + self.tail_s and not inside:
+            self.ended_by = "left volume"
+            return True
+        return False
+
+    # ------------------------------------------------------------------ scoring
+    def truth_at(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """True position and velocity at ``t_s`` (linear interpolation of the per-step record)."""
+        if not self.truth_t:
+            raise ValueError("InterceptTask.truth_at: no truth recorded (record_truth=False)")
+        ts = np.asarray(self.truth_t)
+        P = np.asarray(self.truth_p)
+        V = np.asarray(self.truth_v)
+        p = np.array([np.interp(t_s, ts, P[:, k]) for k in range(3)])
+        v = np.array([np.interp(t_s, ts, V[:, k]) for k in range(3)])
+        return p, v
+
+    def _estimate_errors(self, report: dict[str, Any]) -> dict[str, Any]:
+        """Errors of the skill's first velocity estimate (``report["first_estimate"]``: t_s,
+        p_world, v_world, and which world axes it measured) against the truth."""
+        est = report.get(ReportKey.FIRST_ESTIMATE)
+        out: dict[str, Any] = {}
+        if not est or not self.truth_t:
+            return out
+        t = float(est["t_s"])
+        p_true, v_true = self.truth_at(t)
+        v = np.asarray(est["v_world"], dtype=float)
+        p = np.asarray(est["p_world"], dtype=float)
+        known = np.asarray(est.get("axes_known", [True, True, True]), dtype=bool)
+        out["first_estimate_t_s"] = t
+        out["v_true_mps"] = v_true.tolist()
+        out["v_est_mps"] = v.tolist()
+        out["v_error_mps"] = float(np.linalg.norm(v - v_true))
+        if known.any():
+            vt, ve = v_true[known], v[known]
+            out["v_error_measured_axes_mps"] = float(np.linalg.norm(ve - vt))
+            nt = float(np.linalg.norm(vt))
+            out["speed_error_measured_axes"] = float(np.linalg.norm(ve) / nt - 1.0) if nt > 0 else None
+        out["p_error_m"] = float(np.linalg.norm(p - p_true))
+        return out
+
+    def outcome(self, world: World, skill_report: dict[str, Any]) -> TaskOutcome:
+        dt = world.dt
+        success = self.contact_t is not None
+        detail = ""
+        if success:
+            kind = InterceptOutcome.INTERCEPTED
+        elif self.entered_t is None:
+            kind = InterceptOutcome.NEVER_ENTERED
+        elif self.contact_outside_t is not None:
+            kind = InterceptOutcome.HIT_OUTSIDE
+        elif skill_report.get(ReportKey.FAILURE_REASON):
+            kind, detail = InterceptOutcome.SKILL_GAVE_UP, str(skill_report[ReportKey.FAILURE_REASON])
+        else:
+            kind = InterceptOutcome.MISSED
+        if math.isfinite(self.miss_inside):
+            miss, miss_kind = max(0.0, self.miss_inside), "paddle-cup distance inside the volume"
+        elif math.isfinite(self.miss_any):
+            miss, miss_kind = max(0.0, self.miss_any), "paddle-cup distance (cup never inside the volume)"
+        else:
+            miss, miss_kind = None, "none (farther than 0.5 m)"
+        metrics: dict[str, Any] = {
+            "catch_error_m": miss,
+            "catch_error_kind": miss_kind,
+            "miss_distance_m": miss,
+            "contact_time_s": self.contact_t,
+            "contact_position_m": None if self.contact_p is None else self.contact_p.tolist(),
+            "entered_volume": self.entered_t is not None,
+            "entered_volume_t_s": self.entered_t,
+            "time_in_volume_s": self.inside_steps * dt,
+            "paddle_contact_outside_t_s": self.contact_outside_t,
+            "arm_contact_t_s": self.arm_contact_t,
+        }
+        metrics.update(self._estimate_errors(skill_report))
+        if self.record_truth:
+            step = 5
+            metrics["truth"] = {"t_s": self.truth_t[::step], "cup_m": self.truth_p[::step]}
+        return TaskOutcome(success=success, kind=kind, detail=detail, metrics=metrics)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "kind": "intercept",
+            **self.throw.as_dict(),
+            "volume_center_m": self.volume.center.tolist(),
+            "volume_size_m": self.volume.size.tolist(),
+        }
 
 
-def blur_study(
-    scenario,
-    speeds_mps=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
-    directions_deg=tuple(range(0, 360, 30)),
-    depth_range_m=(0.95, 1.6),
-    seed: int = 0,
-    spin_max_radps: float = 0.0,
-    theta_mode: str = "edges",
-    world=None,
-    depth_to_center_m: float | None = None,
-) -> list[BlurStudyRow]:
-    """Render the cup in the lab at known velocities and measure the blur estimator's error.
+TaskOutcomeLike = Any
 
-    For each (speed, direction) the cup is placed (random orientation, at a random depth and
-    image position in the part of the image the arm does not cover) so that at the first
-    frame's mid-exposure it moves with that velocity parallel to the image plane; the frame is
-    rendered by the lab's camera (sub-frame accumulation, noise), the background depth is an
-    empty-scene frame, and :func:`~vismanip.vision.depth_blobs.detect_depth_blob` and
-    :func:`~vismanip.vision.motion_blur.blur_velocity` run on it.
-    """
-    from ..bench.campaign import build_world
-    from ..sim.intercept_task import render_cup_frame
-    from ..skills.intercept import lab_blur_config
-    from ..vision.depth_blobs import detect_depth_blob
-    from ..vision.motion_blur import blur_velocity
+class InterceptOutcome(OutcomeKind):
+    """What happened to the thrown cup (:meth:`InterceptTask.outcome`)."""
 
-    cam_cfg = detection_camera(scenario)
-    cam = intrinsics_of(cam_cfg)
-    T_world_cam = camera_mount_T(cam_cfg)
-    R_wc = T_world_cam[:3, :3]
-    own = world is None
-    world = world or build_world(scenario)
-    g = np.asarray(scenario.physics.gravity, dtype=float)
+    INTERCEPTED = "intercepted"
+    NEVER_ENTERED = "never entered the working volume"
+    HIT_OUTSIDE = "hit outside the working volume"
+    MISSED = "missed"
+    SKILL_GAVE_UP = "the skill gave up"  # a miss with the skill's own reason: not detected, unreachable, ...
 
-    def first_frame(p0, v0, quat, omega):
-        return render_cup_frame(world, cam_cfg.name, p0, v0, quat, omega, np.random.default_rng(int(rng.integers(2**31))))
 
-    rng = np.random.default_rng(seed)
-    # empty scene: the background depth
-    bg = first_frame(np.array([3.0, -3.0, 0.5]), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3)).depth_m
-    cfg = lab_blur_config(cam_cfg, theta_mode=theta_mode)
-    if depth_to_center_m is None:
-        depth_to_center_m = options_of(scenario).cup.mean_radius_m
-    t_c = cam_cfg.start_s + cam_cfg.exposure_s / 2.0
-    rows: list[BlurStudyRow] = []
-    for speed in speeds_mps:
-        for ddeg in directions_deg:
-            z = rng.uniform(*depth_range_m)
-            u = rng.uniform(0.50 * cam.width, 0.88 * cam.width)
-            v = rng.uniform(0.15 * cam.height, 0.55 * cam.height)
-            p_cam = np.array([(u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z])
-            psi = math.radians(ddeg)
-            v_cam = speed * np.array([math.cos(psi), math.sin(psi), 0.0])
-            p_mid = T_world_cam[:3, :3] @ p_cam + T_world_cam[:3, 3]
-            v_mid = R_wc @ v_cam
-            # state at t = 0 so that the (drag-free) cup is at (p_mid, v_mid) at mid-exposure
-            p0 = p_mid - v_mid * t_c + 0.5 * g * t_c * t_c
-            v0 = v_mid - g * t_c
-            ax = rng.normal(size=3)
-            omega = ax / np.linalg.norm(ax) * rng.uniform(0.0, spin_max_radps)
-            quat = _random_quaternions(rng, 1)[0]
-            f = first_frame(p0, v0, quat, omega)
-            nan = float("nan")
-            extra = {"uv_px": (float(u), float(v)), "quat_wxyz": tuple(float(x) for x in quat)}
-            det = detect_depth_blob(
-                f.depth_m, cam, background_m=bg, margin_m=0.1, min_depth_m=cam_cfg.depth_range_m[0], max_depth_m=cam_cfg.depth_range_m[1]
-            )
-            if not det.success:
-                rows.append(BlurStudyRow(speed, ddeg, z, nan, nan, nan, nan, "", det.reason, **extra))
-                continue
-            blob = det.blob
-            if depth_to_center_m:
-                # the camera reads the near surface; the silhouette (whose image motion the blur
-                # measures) lies about one radius deeper (as in skills.intercept)
-                z_c = blob.z_m + depth_to_center_m
-                blob = replace(blob, z_m=z_c, p_cam=blob.p_cam * (z_c / blob.z_m))
-            bv = blur_velocity(f.rgb, f.depth_m, blob, cam, cam_cfg.exposure_s, cfg, rng=rng)
-            if not bv.success:
-                rows.append(BlurStudyRow(speed, ddeg, z, nan, nan, nan, nan, bv.estimate.regime, bv.reason, **extra))
-                continue
-            e = bv.estimate.direction_uv
-            c = abs(float(e @ [math.cos(psi), math.sin(psi)]))
-            rows.append(
-                BlurStudyRow(
-                    speed, ddeg, z,
-                    float(np.linalg.norm(bv.v_cam[:2]) / speed - 1.0),
-                    float(bv.speed_lin_mps / speed - 1.0),
-                    math.degrees(math.acos(min(1.0, c))),
-                    math.degrees(bv.theta_rad),
-                    bv.estimate.regime,
-                    bv.reason,
-                    **extra,
-                )
-            )
-    if own:
-        world.close()
-    return rows
+class InterceptKind(TaskKind):
+    """Task kind ``intercept`` (see module doc); ``[task_options]`` is :class:`InterceptOptions`."""
+
+    name = "intercept"
+    description = "a thrown cup intercepted by the CRS arm seen by one RGB-D camera (papers/004)"
+    options_type = InterceptOptions
+    error_label = "miss distance"
+
+    def options(self, scenario: Scenario) -> InterceptOptions:
+        return options_of(scenario)
+
+    def scene_hooks(self, scenario: Scenario) -> list:
+        """The cup, the working volume (a hidden site), the backdrop, an observer view of the arm."""
+        opt = options_of(scenario)
+        vol = working_volume_of(scenario)
+        hooks = [cup_hook(opt.cup), volume_hook(vol)]
+        if opt.backdrop:
+            hooks.append(backdrop_hook((vol.center[0], opt.backdrop_y_m, 1.5), (0.0, -1.0, 0.0), (8.0, 3.0)))
+        hooks.append(_observer_hook((1.55, -1.35, 1.15), (0.35, 0.05, 0.45)))
+        return hooks
+
+    def sample(self, scenario: Scenario, rng: np.random.Generator) -> InterceptTask:
+        """One interception episode: a throw of :func:`sample_cup_throw` scored by
+        :class:`InterceptTask`."""
+        opt = options_of(scenario)
+        throw, _ = sample_cup_throw(scenario, rng, opt)
+        frame = 1.0 / detection_camera(scenario).rate_hz
+        duration = throw.t_target_s + frame + opt.after_target_s
+        return InterceptTask(throw, working_volume_of(scenario), opt.cup, duration_s=duration, tail_s=opt.tail_s)
+
+    def skill_extras(self, scenario: Scenario, task: InterceptTask) -> dict[str, Any]:
+        """What the interception skills may know about the set-up (no truth): the working
+        volume, the predefined interval, the detection camera's name and the object's size."""
+        opt = options_of(scenario)
+        vol = working_volume_of(scenario)
+        cam = detection_camera(scenario)
+        return {
+            "working_volume_center_m": vol.center.tolist(),
+            "working_volume_size_m": vol.size.tolist(),
+            "reaction_s": opt.reaction_s,
+            "camera": cam.name,
+            "exposure_s": cam.exposure_s,
+            # the lab renders the depth image at the sub-frame nearest mid-exposure (sim/camera.py)
+            "depth_exposure_fraction": 0.5,
+            "depth_noise_coeff": cam.depth_noise_coeff,
+            "depth_range_m": list(cam.depth_range_m),
+            "object_radius_m": opt.cup.mean_radius_m,
+        }

@@ -1,4 +1,4 @@
-"""Task kind ``stereo-catch``: catching seen by two fixed, uncalibrated cameras (issue 6).
+"""Task kind ``stereo-catch``: catching seen by two fixed, uncalibrated cameras.
 
 Reference: Deguchi, Sakurai, Ushida, "A Goal Oriented Just-In-Time Visual Servoing for Ball
 Catching Robot Arm" (papers/002). Sec. III: "Two cameras observed the scene from right and
@@ -31,11 +31,11 @@ What this module adds to the lab (scenario ``stereo-standard``):
   eps of eq. 6 matters). Colours: far in hue from the yellow-green ball, the blue cup and
   the grey arm.
 - **The throw with a delayed launch** (:class:`StereoCatchTask`): the throws of ``standard``
-  (``bench.scenario.sample_throw``) leave the launch point ``launch_delay_s`` after the episode
+  (:func:`vismanip.tasks.catch.sample_throw`) leave the launch point ``launch_delay_s`` after the episode
   starts. Until then the ball is held at rest ``hold_offset_m`` above the launch point, out
   of the cameras' view; the 1.0 s of random excitation of Case 2 happens in that time. All
   skills get the same delayed throws (the comparison is on equal terms). Success is the
-  lab's physical catch (:class:`~vismanip.sim.tasks.CatchTask`).
+  lab's physical catch (:class:`~vismanip.tasks.catch.CatchTask`).
 - **What skills are told** (:func:`skill_extras`): the colours of ball and markers; rough
   intrinsics of both cameras (focal lengths off by ``rough_focal_scale``, principal point at
   the image centre) under ``"rough_intrinsics"``; and, for the paper's Case 1 only, the true
@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -65,10 +65,14 @@ from ..robot.spec import RobotSpec
 from ..sim.camera import intrinsics_of
 from ..sim.markers import marker_sphere_hook
 from ..sim.scene import camera_mount_T, cup_tool_info
-from ..sim.tasks import CatchTask, EpisodeConfig, TaskOutcome, Throw
+from ..runtime import ReportKey
 from ..sim.world import World
 from ..spatial import make_T, rotz
-from .scenario import Scenario, sample_throw
+from .base import TaskKind, TaskOutcome
+from .catch import CatchTask, EpisodeConfig, Throw, sample_throw
+
+if TYPE_CHECKING:  # pragma: no cover
+    from ..bench.scenario import Scenario
 
 __all__ = [
     "StereoTaskOptions",
@@ -80,10 +84,7 @@ __all__ = [
     "true_features",
     "true_feature_jacobian",
     "jacobian_relative_error",
-    "make_task",
-    "scene_hooks",
-    "skill_extras",
-    "run_recorded_episode",
+    "StereoCatchKind",
 ]
 
 
@@ -238,7 +239,7 @@ def true_feature_jacobian(scenario: Scenario, q: np.ndarray) -> np.ndarray:
 
 
 def jacobian_relative_error(J_est: np.ndarray, J_true: np.ndarray) -> float:
-    """``|J_est - J_true|_F / |J_true|_F`` (the issue's measure of the estimate)."""
+    """``|J_est - J_true|_F / |J_true|_F`` (the relative Frobenius error of a Jacobian estimate)."""
     J_est, J_true = np.asarray(J_est, dtype=float), np.asarray(J_true, dtype=float)
     if J_est.shape != J_true.shape:
         raise ValueError(f"jacobian_relative_error: shapes differ, {J_est.shape} vs {J_true.shape}")
@@ -291,81 +292,54 @@ class StereoCatchTask(CatchTask):
     def outcome(self, world: World, skill_report: dict[str, Any]) -> TaskOutcome:
         out = super().outcome(world, skill_report)
         metrics = dict(out.metrics)
-        jac = skill_report.get("jacobian") if isinstance(skill_report, dict) else None
+        jac = skill_report.get(ReportKey.JACOBIAN) if isinstance(skill_report, dict) else None
         if isinstance(jac, dict) and isinstance(jac.get("after_excitation"), dict):
             ae = jac["after_excitation"]
             J_true = true_feature_jacobian(self.scenario, np.asarray(ae["q"], dtype=float))
             metrics["jacobian_error_after_excitation"] = jacobian_relative_error(np.asarray(ae["J"], dtype=float), J_true)
-        return TaskOutcome(out.success, out.reason, metrics)
+        return TaskOutcome(success=out.success, kind=out.kind, detail=out.detail, metrics=metrics)
 
     def as_dict(self) -> dict[str, Any]:
         return {"kind": "stereo-catch", **self.throw.as_dict(), "launch_delay_s": self.launch_delay_s}
 
 
-def make_task(scenario: Scenario, rng: np.random.Generator) -> StereoCatchTask:
-    """A throw of the scenario's distribution, launched after the delay."""
-    return StereoCatchTask(sample_throw(scenario, rng), scenario, scenario.episode)
+class StereoCatchKind(TaskKind):
+    """Task kind ``stereo-catch`` (see module doc); ``[task_options]`` is :class:`StereoTaskOptions`."""
 
+    name = "stereo-catch"
+    description = "catching seen by two fixed, uncalibrated cameras (papers/002)"
+    options_type = StereoTaskOptions
 
-def scene_hooks(scenario: Scenario) -> list:
-    """The head and wrist markers (visual-only spheres)."""
-    opts = options_of(scenario)
-    robot = get_robot(scenario.robot.name)
-    geo = marker_geometry(scenario, robot)
-    return [
-        marker_sphere_hook(f"link{geo.head_link + 1}", geo.head_p_link, opts.head_radius_m, opts.head_rgba, "marker_head"),
-        marker_sphere_hook(f"link{geo.wrist_link + 1}", geo.wrist_p_link, opts.wrist_radius_m, opts.wrist_rgba, "marker_wrist"),
-    ]
+    def options(self, scenario: Scenario) -> StereoTaskOptions:
+        return options_of(scenario)
 
+    def sample(self, scenario: Scenario, rng: np.random.Generator) -> StereoCatchTask:
+        """A throw of the scenario's distribution, launched after the delay."""
+        return StereoCatchTask(sample_throw(scenario, rng), scenario, scenario.episode)
 
-def skill_extras(scenario: Scenario, task: StereoCatchTask) -> dict[str, Any]:
-    """What the stereo catchers are told (see module doc); ground truth only under keys that
-    say it is Case 1's reference."""
-    opts = options_of(scenario)
-    cams = camera_truth(scenario)
-    rough = {}
-    for name, (_, K) in cams.items():
-        s = opts.rough_focal_scale
-        rough[name] = PinholeCamera(K.width, K.height, K.fx * s, K.fy * s, (K.width - 1) / 2.0, (K.height - 1) / 2.0)
-    return {
-        "stereo_cameras": {"left": opts.left_camera, "right": opts.right_camera},
-        "colors_rgba": {"ball": tuple(scenario.ball.rgba), "head": tuple(opts.head_rgba), "wrist": tuple(opts.wrist_rgba)},
-        "rough_intrinsics": rough,
-        "true_cameras_for_case1_reference": {name: {"T_world_cam": T, "intrinsics": K} for name, (T, K) in cams.items()},
-        "true_markers_for_case1_reference": marker_geometry(scenario).as_dict(),
-    }
+    def scene_hooks(self, scenario: Scenario) -> list:
+        """The head and wrist markers (visual-only spheres)."""
+        opts = options_of(scenario)
+        robot = get_robot(scenario.robot.name)
+        geo = marker_geometry(scenario, robot)
+        return [
+            marker_sphere_hook(f"link{geo.head_link + 1}", geo.head_p_link, opts.head_radius_m, opts.head_rgba, "marker_head"),
+            marker_sphere_hook(f"link{geo.wrist_link + 1}", geo.wrist_p_link, opts.wrist_radius_m, opts.wrist_rgba, "marker_wrist"),
+        ]
 
-
-def run_recorded_episode(
-    scenario: Scenario,
-    skill_name: str,
-    index: int = 0,
-    seed: int = 0,
-    world: World | None = None,
-    **skill_options: Any,
-):
-    """Trial ``index`` of a campaign with ``seed`` (the same throw as ``vismanip bench``),
-    recorded, with the skill built with ``skill_options`` (e.g. ``report_history=True``).
-
-    Returns
-    -------
-    (EpisodeResult, StereoCatchTask)
-    """
-    from ..skills import make_skill
-    from ..sim.runner import run_episode
-    from .campaign import build_world, trial_rng
-    from .scenario import make_task as _make_task
-    from .scenario import skill_extras as _skill_extras
-
-    rng = trial_rng(seed, index)
-    task = _make_task(scenario, rng)
-    own = world is None
-    world = world or build_world(scenario)
-    skill = make_skill(skill_name, **skill_options)
-    q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
-    try:
-        ep = run_episode(world, skill, task, rng=rng, q0=q0, record=True, extras=_skill_extras(scenario, task))
-    finally:
-        if own:
-            world.close()
-    return ep, task
+    def skill_extras(self, scenario: Scenario, task: StereoCatchTask) -> dict[str, Any]:
+        """What the stereo catchers are told (see module doc); ground truth only under keys that
+        say it is Case 1's reference."""
+        opts = options_of(scenario)
+        cams = camera_truth(scenario)
+        rough = {}
+        for name, (_, K) in cams.items():
+            s = opts.rough_focal_scale
+            rough[name] = PinholeCamera(K.width, K.height, K.fx * s, K.fy * s, (K.width - 1) / 2.0, (K.height - 1) / 2.0)
+        return {
+            "stereo_cameras": {"left": opts.left_camera, "right": opts.right_camera},
+            "colors_rgba": {"ball": tuple(scenario.ball.rgba), "head": tuple(opts.head_rgba), "wrist": tuple(opts.wrist_rgba)},
+            "rough_intrinsics": rough,
+            "true_cameras_for_case1_reference": {name: {"T_world_cam": T, "intrinsics": K} for name, (T, K) in cams.items()},
+            "true_markers_for_case1_reference": marker_geometry(scenario).as_dict(),
+        }
