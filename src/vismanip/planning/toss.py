@@ -120,53 +120,65 @@ def _torque_ratio(spec: RobotSpec, traj: TrapezoidalThrow, gravity, drive, dt: f
     return worst
 
 
-def _finish(
-    spec: RobotSpec,
-    arm: PlanarArm,
-    rel: ReleaseSolution,
-    psi: float,
-    T: np.ndarray,
-    target_world: np.ndarray,
-    config: TossConfig,
-    flight_model: str,
-    gravity,
-    drive,
-) -> TossPlan:
+@dataclass(frozen=True)
+class _TossSetup:
+    """What every step of one cup's plan shares: the arm (``spec`` and its planar view),
+    ``T`` = T_world_base (4, 4), the cup opening ``cup_world`` (3,) m, the base yaw ``psi``
+    (rad) facing it, its planar position ``target`` (2,) m, and the torque check's
+    ``gravity`` (base frame, m/s^2) and ``drive``."""
+
+    spec: RobotSpec
+    arm: PlanarArm
+    T: np.ndarray
+    cup_world: np.ndarray
+    psi: float
+    target: np.ndarray
+    gravity: Sequence[float]
+    drive: JointAttributes | None
+
+
+def _setup(spec: RobotSpec, cup_center_world, T_world_base, arm: PlanarArm | None, gravity, drive) -> _TossSetup:
+    T = _frames(T_world_base)
+    arm = PlanarArm.from_spec(spec) if arm is None else arm
+    c = np.asarray(cup_center_world, dtype=float)
+    if c.shape != (3,):
+        raise ValueError(f"cup_center_world must have shape (3,), got {c.shape}")
+    c_base = T[:3, :3].T @ (c - T[:3, 3])
+    psi, target = arm.from_base(c_base)
+    return _TossSetup(spec=spec, arm=arm, T=T, cup_world=c, psi=psi, target=target, gravity=gravity, drive=drive)
+
+
+def _finish(setup: _TossSetup, rel: ReleaseSolution, config: TossConfig, flight_model: str) -> TossPlan:
     """Joint-space plan of a release; the holds shrink (halving, then 0) when the wind-up
     with the configured holds does not fit the joint limits."""
-    plan = _finish_once(spec, arm, rel, psi, T, target_world, config, flight_model, gravity, drive)
+    plan = _finish_once(setup, rel, config, flight_model)
     hb, ha = config.hold_before_s, config.hold_after_s
     while not plan.success and plan.joints is not None and (hb > 0 or ha > 0):
         hb, ha = (hb / 2, ha / 2) if max(hb, ha) > 0.004 else (0.0, 0.0)
         cfg = replace(config, hold_before_s=hb, hold_after_s=ha)
-        plan = _finish_once(spec, arm, rel, psi, T, target_world, cfg, flight_model, gravity, drive)
+        plan = _finish_once(setup, rel, cfg, flight_model)
     return plan
 
 
-def _finish_once(
-    spec: RobotSpec,
-    arm: PlanarArm,
-    rel: ReleaseSolution,
-    psi: float,
-    T: np.ndarray,
-    target_world: np.ndarray,
-    config: TossConfig,
-    flight_model: str,
-    gravity,
-    drive,
-) -> TossPlan:
+def _finish_once(setup: _TossSetup, rel: ReleaseSolution, config: TossConfig, flight_model: str) -> TossPlan:
+    """The release in joint space and its trapezoid, checked against the joint range, the base
+    plane and the torque limits (report Sec. III.6.2); the first failure is the reason."""
+    spec, arm, T, psi = setup.spec, setup.arm, setup.T, setup.psi
     R = T[:3, :3]
     p_w = T[:3, :3] @ arm.to_base(rel.p, psi) + T[:3, 3]
     v_w = R @ arm.vel_to_base(rel.v, psi)
-    fail = dict(flight_model=flight_model, release=rel, psi=psi, target_world=target_world, p_release_world=p_w, v_release_world=v_w)
+    fail = dict(
+        flight_model=flight_model, release=rel, psi=psi, target_world=setup.cup_world, p_release_world=p_w, v_release_world=v_w
+    )
     if not rel.success:
-        return TossPlan(False, rel.reason, joints=None, trajectory=None, **fail)
+        return TossPlan(success=False, reason=rel.reason, joints=None, trajectory=None, **fail)
     yaw = arm.yaw_joint
     if yaw is not None and not spec.q_min[yaw] <= psi <= spec.q_max[yaw]:
-        return TossPlan(False, f"cup direction needs base yaw {psi:.3f} rad, outside the joint range", joints=None, trajectory=None, **fail)
+        why = f"cup direction needs base yaw {psi:.3f} rad, outside the joint range"
+        return TossPlan(success=False, reason=why, joints=None, trajectory=None, **fail)
     jr = joint_release(arm, spec, rel, psi, config)
     if not jr.success:
-        return TossPlan(False, jr.reason, joints=jr, trajectory=None, **fail)
+        return TossPlan(success=False, reason=jr.reason, joints=jr, trajectory=None, **fail)
     traj = trapezoidal_throw(spec, jr.q, jr.qd, config)
     tol = 1e-9
     for name, qq in (("start", traj.q_start), ("end", traj.q_end)):
@@ -174,8 +186,8 @@ def _finish_once(
         if np.any(bad):
             j = int(np.argmax(bad))
             return TossPlan(
-                False,
-                f"joint limit: the throw's {name} puts {spec.joint_names[j]} at {qq[j]:.3f} rad, outside "
+                success=False,
+                reason=f"joint limit: the throw's {name} puts {spec.joint_names[j]} at {qq[j]:.3f} rad, outside "
                 f"[{spec.q_min[j]:.3f}, {spec.q_max[j]:.3f}]",
                 joints=jr,
                 trajectory=traj,
@@ -187,38 +199,20 @@ def _finish_once(
     heights = np.array([planar_fk(arm, arm.q_to_theta(qq)[0])[1] for qq in Qs]) + arm.p_shoulder_base[2]
     if np.min(heights) < config.path_clearance_m:
         return TossPlan(
-            False,
-            f"the hand comes within {np.min(heights) * 1000:.0f} mm of the base plane during the throw "
+            success=False,
+            reason=f"the hand comes within {np.min(heights) * 1000:.0f} mm of the base plane during the throw "
             f"(path_clearance_m = {config.path_clearance_m})",
             joints=jr,
             trajectory=traj,
             **fail,
         )
-    ratio = _torque_ratio(spec, traj, gravity, drive)
+    ratio = _torque_ratio(spec, traj, setup.gravity, setup.drive)
     t_open = traj.t_release_s - config.gripper_delay_s
+    timing = dict(t_release_s=traj.t_release_s, t_gripper_open_s=t_open, max_torque_ratio=ratio)
     if ratio > config.torque_margin:
-        return TossPlan(
-            False,
-            f"torque over limits: the profile needs {ratio:.2f} x torque_max (margin {config.torque_margin})",
-            joints=jr,
-            trajectory=traj,
-            t_release_s=traj.t_release_s,
-            t_gripper_open_s=t_open,
-            max_torque_ratio=ratio,
-            **fail,
-        )
-    return TossPlan(True, "", joints=jr, trajectory=traj, t_release_s=traj.t_release_s, t_gripper_open_s=t_open, max_torque_ratio=ratio, **fail)
-
-
-def _setup(spec: RobotSpec, cup_center_world, T_world_base, arm: PlanarArm | None):
-    T = _frames(T_world_base)
-    arm = PlanarArm.from_spec(spec) if arm is None else arm
-    c = np.asarray(cup_center_world, dtype=float)
-    if c.shape != (3,):
-        raise ValueError(f"cup_center_world must have shape (3,), got {c.shape}")
-    c_base = T[:3, :3].T @ (c - T[:3, 3])
-    psi, target = arm.from_base(c_base)
-    return T, arm, c, psi, target
+        why = f"torque over limits: the profile needs {ratio:.2f} x torque_max (margin {config.torque_margin})"
+        return TossPlan(success=False, reason=why, joints=jr, trajectory=traj, **timing, **fail)
+    return TossPlan(success=True, reason="", joints=jr, trajectory=traj, **timing, **fail)
 
 
 def plan_toss(
@@ -237,11 +231,12 @@ def plan_toss(
     within ``torque_margin`` of the torque limits). ``gravity`` and ``drive`` are only used
     for the torque check (base frame, m/s^2).
     """
-    T, arm, c, psi, target = _setup(spec, cup_center_world, T_world_base, arm)
+    setup = _setup(spec, cup_center_world, T_world_base, arm, gravity, drive)
+    arm = setup.arm
     v_max = config.v_max_m_s or max_release_speed(arm, spec.qd_max[list(arm.pitch_joints)])
     y_min = -arm.p_shoulder_base[2] + config.clearance_m
-    sols = optimize_release(arm, target, config, v_max=v_max, y_min=y_min)
-    plans = [_finish(spec, arm, s, psi, T, c, config, "drag-free", gravity, drive) for s in sols]
+    sols = optimize_release(arm, setup.target, config, v_max=v_max, y_min=y_min)
+    plans = [_finish(setup, s, config, "drag-free") for s in sols]
     ok = [p for p in plans if p.success]
     best = ok[0] if ok else plans[0]
     if not ok and len(plans) > 1:
@@ -249,6 +244,58 @@ def plan_toss(
         best = replace(best, reason=f"no executable release: {reasons}")
     return replace(best, alternatives=tuple(p for p in plans if p is not best))
 
+
+
+def _drag_release_at(
+    phi: float, setup: _TossSetup, rel0: ReleaseSolution, fast: BallisticModel, v_max: float, config: TossConfig
+) -> tuple[ReleaseSolution, float]:
+    """The release at angle ``phi`` (rad) on the drag-free release's circle, moving forward
+    perpendicular to the arm, its speed shot through the drag model ``fast``
+    (:func:`~vismanip.planning.toss_flight.shoot_speed`); with its cost of eq. 20, inf when
+    it breaks the speed bound or the descent-angle rule."""
+    T, arm, c, psi = setup.T, setup.arm, setup.cup_world, setup.psi
+    r = float(np.linalg.norm(rel0.p))
+    p = r * np.array([math.cos(phi), math.sin(phi)])
+    dpl = np.array([-math.sin(phi), math.cos(phi)])  # perpendicular to p, forward
+    if dpl[0] < 0:
+        dpl = -dpl
+    p_w = T[:3, :3] @ arm.to_base(p, psi) + T[:3, 3]
+    d_w = T[:3, :3] @ arm.vel_to_base(dpl, psi)
+    s0 = max(float(np.linalg.norm(rel0.v)), 0.3)
+    s, why = shoot_speed(fast, p_w, d_w, c, s0, 1.5 * v_max)
+    if not math.isfinite(s):
+        failed = ReleaseSolution(
+            p=p,
+            v=np.full(2, np.nan),
+            t_flight_s=math.nan,
+            cost=math.inf,
+            phi=phi,
+            omega_t=math.nan,
+            descent_angle_rad=math.nan,
+            success=False,
+            reason=why,
+        )
+        return failed, math.inf
+    v = s * dpl
+    e = flight_to_cup(fast, p_w, s * d_w, c)
+    cost = config.g * p[1] + 0.5 * s * s  # eq. 20
+    ok, why = True, ""
+    if s > v_max + 1e-9:
+        ok, why = False, f"release velocity over limits: {s:.2f} m/s > V_max {v_max:.2f} m/s"
+    elif e.descent_angle_rad < config.min_descent_angle_rad - 1e-6:
+        ok, why = False, f"descent {math.degrees(e.descent_angle_rad):.1f} deg below the minimum {math.degrees(config.min_descent_angle_rad):.1f} deg"
+    sol = ReleaseSolution(
+        p=p,
+        v=v,
+        t_flight_s=e.t_crossing_s,
+        cost=cost,
+        phi=phi,
+        omega_t=s / r,
+        descent_angle_rad=e.descent_angle_rad,
+        success=ok,
+        reason=why,
+    )
+    return sol, cost if ok else math.inf
 
 
 def plan_toss_drag(
@@ -272,35 +319,16 @@ def plan_toss_drag(
     if not np.allclose(model.gravity, (0.0, 0.0, -config.g)):
         raise ValueError(f"plan_toss_drag: model.gravity {tuple(model.gravity)} must be (0, 0, -{config.g}) (world, z up)")
     free = plan_toss(spec, cup_center_world, config, T_world_base, arm, gravity, drive)
-    T, arm, c, psi, target = _setup(spec, cup_center_world, T_world_base, arm)
+    setup = _setup(spec, cup_center_world, T_world_base, arm, gravity, drive)
+    arm = setup.arm
     rel0 = free.release
     if not np.all(np.isfinite(rel0.p)):
         return replace(free, flight_model="drag", reason=f"no drag-free release to start from: {free.reason}")
     v_max = config.v_max_m_s or max_release_speed(arm, spec.qd_max[list(arm.pitch_joints)])
     fast = BallisticModel(drag_k=model.drag_k, gravity=model.gravity, max_step_s=max(model.max_step_s, 5e-3))
-    r = float(np.linalg.norm(rel0.p))
 
     def solve_at(phi: float) -> tuple[ReleaseSolution, float]:
-        p = r * np.array([math.cos(phi), math.sin(phi)])
-        dpl = np.array([-math.sin(phi), math.cos(phi)])  # perpendicular to p, forward
-        if dpl[0] < 0:
-            dpl = -dpl
-        p_w = T[:3, :3] @ arm.to_base(p, psi) + T[:3, 3]
-        d_w = T[:3, :3] @ arm.vel_to_base(dpl, psi)
-        s0 = max(float(np.linalg.norm(rel0.v)), 0.3)
-        s, why = shoot_speed(fast, p_w, d_w, c, s0, 1.5 * v_max)
-        if not math.isfinite(s):
-            return ReleaseSolution(p, np.full(2, np.nan), math.nan, math.inf, phi, math.nan, math.nan, False, why), math.inf
-        v = s * dpl
-        e = flight_to_cup(fast, p_w, s * d_w, c)
-        cost = config.g * p[1] + 0.5 * s * s  # eq. 20
-        ok, why = True, ""
-        if s > v_max + 1e-9:
-            ok, why = False, f"release velocity over limits: {s:.2f} m/s > V_max {v_max:.2f} m/s"
-        elif e.descent_angle_rad < config.min_descent_angle_rad - 1e-6:
-            ok, why = False, f"descent {math.degrees(e.descent_angle_rad):.1f} deg below the minimum {math.degrees(config.min_descent_angle_rad):.1f} deg"
-        sol = ReleaseSolution(p, v, e.t_crossing_s, cost, phi, s / r, e.descent_angle_rad, ok, why)
-        return sol, cost if ok else math.inf
+        return _drag_release_at(phi, setup, rel0, fast, v_max, config)
 
     sol, _ = solve_at(rel0.phi)
     if reoptimize_angle:
@@ -308,7 +336,7 @@ def plan_toss_drag(
         cand, cost = solve_at(float(res.x))
         if cand.success and (not sol.success or cand.cost < sol.cost):
             sol = cand
-    plan = _finish(spec, arm, sol, psi, T, c, config, "drag", gravity, drive)
+    plan = _finish(setup, sol, config, "drag")
     return replace(plan, alternatives=(free,))
 
 
@@ -352,5 +380,5 @@ def compare_planners(
                 return None
             return flight_to_cup(model, plan.p_release_world, plan.v_release_world, c, cup_radius_m, ball_radius_m)
 
-        out.append(PlannerComparison(c, free, drag, fly(free), fly(drag)))
+        out.append(PlannerComparison(cup_world=c, free=free, drag=drag, free_entry=fly(free), drag_entry=fly(drag)))
     return out

@@ -47,6 +47,54 @@ class CupEntry:
     reason: str = ""
 
 
+def _sampled_flight(
+    model: BallisticModel, p0: np.ndarray, v0: np.ndarray, c: np.ndarray, ball_radius_m: float, horizon_s: float, sample_s: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The flight sampled every ``sample_s`` (times (K,), P (K, 3), V (K, 3)) and the samples
+    after which the centre goes down through the rim plane. Integrates a little past the
+    drag-free time to the rim plane first (cheaper), then the whole horizon if the ball has
+    not come down a radius below the rim by then."""
+    g = max(-float(model.gravity[2]), 1e-9)
+    disc = v0[2] ** 2 + 2.0 * g * (p0[2] - c[2])
+    t_est = (v0[2] + math.sqrt(disc)) / g if disc >= 0 else horizon_s
+    for span in sorted({min(horizon_s, 1.5 * max(t_est, 0.0) + 0.2), horizon_s}):
+        ts = np.arange(0.0, span + sample_s, sample_s)
+        P, V = model.propagate(p0, v0, ts)
+        s = P[:, 2] - c[2]
+        down = np.where((s[:-1] > 0) & (s[1:] <= 0) & (V[1:, 2] < 0))[0]
+        below = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
+        if len(down) and np.any(below > down[0]):
+            break
+    return ts, P, V, down
+
+
+def _refine_crossing(
+    model: BallisticModel, p_i: np.ndarray, v_i: np.ndarray, c: np.ndarray, sample_s: float
+) -> tuple[float, np.ndarray, np.ndarray]:
+    """The crossing of the rim plane inside one sample, by bisection on the time integrated
+    from the sample's state ``(p_i, v_i)``: (time after the sample, position, velocity)."""
+    lo, hi = 0.0, sample_s
+    for _ in range(30):
+        mid = 0.5 * (lo + hi)
+        pm, _vm = model.propagate(p_i, v_i, mid)
+        if pm[2] - c[2] > 0:
+            lo = mid
+        else:
+            hi = mid
+    pc, vc = model.propagate(p_i, v_i, 0.5 * (lo + hi))
+    return 0.5 * (lo + hi), pc, vc
+
+
+def _rim_clearance(P: np.ndarray, i: int, c: np.ndarray, cup_radius_m: float, ball_radius_m: float) -> float:
+    """Smallest distance of the ball's surface to the rim circle over the sampled flight ``P``
+    (K, 3) until a radius below the rim plane (after the crossing sample ``i``), m."""
+    upto = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
+    last = int(upto[upto > i][0]) if np.any(upto > i) else len(P) - 1
+    rho = np.linalg.norm(P[: last + 1, :2] - c[:2], axis=1)
+    dist = np.sqrt((rho - cup_radius_m) ** 2 + (P[: last + 1, 2] - c[2]) ** 2)
+    return float(np.min(dist) - ball_radius_m)
+
+
 def flight_to_cup(
     model: BallisticModel,
     p0: np.ndarray,
@@ -65,46 +113,29 @@ def flight_to_cup(
     for name, vec in (("p0", p0), ("v0", v0), ("cup_center", c)):
         if vec.shape != (3,):
             raise ValueError(f"flight_to_cup: {name} must have shape (3,), got {vec.shape}")
-    # integrate a little past the drag-free time to the rim plane first (cheaper), then the
-    # whole horizon if the ball has not come down by then
-    g = max(-float(model.gravity[2]), 1e-9)
-    disc = v0[2] ** 2 + 2.0 * g * (p0[2] - c[2])
-    t_est = (v0[2] + math.sqrt(disc)) / g if disc >= 0 else horizon_s
-    for span in sorted({min(horizon_s, 1.5 * max(t_est, 0.0) + 0.2), horizon_s}):
-        ts = np.arange(0.0, span + sample_s, sample_s)
-        P, V = model.propagate(p0, v0, ts)
-        s = P[:, 2] - c[2]
-        down = np.where((s[:-1] > 0) & (s[1:] <= 0) & (V[1:, 2] < 0))[0]
-        below = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
-        if len(down) and np.any(below > down[0]):
-            break
+    ts, P, V, down = _sampled_flight(model, p0, v0, c, ball_radius_m, horizon_s, sample_s)
     nan3 = np.full(3, np.nan)
     h = v0[:2] / max(np.linalg.norm(v0[:2]), 1e-12)
     if len(down) == 0:
-        return CupEntry(False, nan3, math.nan, math.inf, math.nan, math.nan, math.nan, math.nan, "the ball never comes down through the rim plane")
+        return CupEntry(
+            entered=False,
+            crossing=nan3,
+            t_crossing_s=math.nan,
+            miss_m=math.inf,
+            miss_along_m=math.nan,
+            miss_across_m=math.nan,
+            rim_clearance_m=math.nan,
+            descent_angle_rad=math.nan,
+            reason="the ball never comes down through the rim plane",
+        )
     i = int(down[0])
-    # refine the crossing inside the sample by integrating from sample i
-    lo, hi = 0.0, sample_s
-    pi_, vi_ = P[i], V[i]
-    for _ in range(30):
-        mid = 0.5 * (lo + hi)
-        pm, _vm = model.propagate(pi_, vi_, mid)
-        if pm[2] - c[2] > 0:
-            lo = mid
-        else:
-            hi = mid
-    t_c = float(ts[i] + 0.5 * (lo + hi))
-    pc, vc = model.propagate(pi_, vi_, 0.5 * (lo + hi))
+    dt, pc, vc = _refine_crossing(model, P[i], V[i], c, sample_s)
+    t_c = float(ts[i] + dt)
     d = pc[:2] - c[:2]
     miss = float(np.linalg.norm(d))
     along = float(d @ h)
     across = float(h[0] * d[1] - h[1] * d[0])
-    # distance of the ball centre to the rim circle over the flight until a radius below the rim
-    upto = np.where(P[:, 2] < c[2] - ball_radius_m)[0]
-    last = int(upto[upto > i][0]) if np.any(upto > i) else len(ts) - 1
-    rho = np.linalg.norm(P[: last + 1, :2] - c[:2], axis=1)
-    dist = np.sqrt((rho - cup_radius_m) ** 2 + (P[: last + 1, 2] - c[2]) ** 2)
-    clearance = float(np.min(dist) - ball_radius_m)
+    clearance = _rim_clearance(P, i, c, cup_radius_m, ball_radius_m)
     descent = float(math.atan2(-vc[2], np.linalg.norm(vc[:2])))
     inside = miss <= cup_radius_m - ball_radius_m
     entered = bool(inside and clearance > 0)
@@ -113,7 +144,17 @@ def flight_to_cup(
         reason = f"touches the rim (clearance {clearance * 1000:.1f} mm)"
     elif not inside:
         reason = f"crosses the rim plane {miss * 1000:.1f} mm from the axis (opening allows {(cup_radius_m - ball_radius_m) * 1000:.1f} mm)"
-    return CupEntry(entered, pc, t_c, miss, along, across, clearance, descent, reason)
+    return CupEntry(
+        entered=entered,
+        crossing=pc,
+        t_crossing_s=t_c,
+        miss_m=miss,
+        miss_along_m=along,
+        miss_across_m=across,
+        rim_clearance_m=clearance,
+        descent_angle_rad=descent,
+        reason=reason,
+    )
 
 
 def shoot_speed(

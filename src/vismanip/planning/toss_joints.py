@@ -1,10 +1,20 @@
 """The throw in joint space (report 003, Sec. III.6.2): release pose and rates, the trapezoid.
 
-The release pose is the IK of ``(p, phi)`` with ``phi`` the angle of ``p``; the release joint
-rates give the ee the release velocity with the smallest largest fraction of the joint speed
-limits (:func:`release_joint_rates`); every joint then accelerates at its limit from rest to
-its release rate and decelerates the same way (:class:`TrapezoidalThrow`, Fig. 21; eq. 25 is
-its sampled form, :func:`windup_samples`).
+The release pose is the IK of ``(p, phi)`` with ``phi`` the angle of ``p`` (report). Eq. 24
+gives the arm's angular rate ``omega_t = |v| / |p|``; it would be the shoulder rate of a rigid
+arm, but ``V_max`` (:func:`~vismanip.planning.toss_release.max_release_speed`) counts every
+joint, so the release joint rates are the ones that give the ee the velocity ``v`` with the
+smallest largest fraction of the joint speed limits (:func:`release_joint_rates`, a small
+linear programme; on the stretched arm every joint then runs at the same fraction), within
+per-joint bounds that keep the wind-up inside the joint limits (:func:`windup_rate_bounds`,
+an addition).
+
+Trajectory: every joint accelerates at its acceleration limit from rest to its release rate,
+arriving at its release angle at the common release instant, and then decelerates to rest the
+same way (:class:`TrapezoidalThrow`, the trapezoidal profile of Fig. 21; eq. 25 is its sampled
+form, :func:`windup_samples`); as in the report's algorithm, which integrates each joint back
+from the release until its rate is zero, a slower joint starts later. Optional holds at the
+release rate before and after the release instant give the flat top of the trapezoid.
 """
 
 from __future__ import annotations
@@ -56,7 +66,7 @@ def release_joint_rates(
     rate_bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, float]:
     """Joint rates thetad (3,) rad/s giving the ee velocity ``v`` (2,) m/s at ``theta`` with the
-    smallest ``s = max_i |thetad_i| / qd_max_i`` (linear programme; see module doc).
+    smallest ``s = max_i |thetad_i| / qd_max_i``.
 
     ``rate_bounds`` (lo (3,), hi (3,)) rad/s optionally bound each rate (used to keep the
     wind-up inside the joint limits). Returns thetad and s (s > 1: beyond the speed limits);
@@ -145,12 +155,30 @@ def joint_release(arm: PlanarArm, spec: RobotSpec, rel: ReleaseSolution, psi: fl
         ok = s <= 1.0 + 1e-9 and not why
         if not why and s > 1.0 + 1e-9:
             why = f"release velocity over the joint speed limits: {s:.2f} x qd_max"
-        jr = JointRelease(ik.theta, thetad, arm.theta_to_q(ik.theta, psi), arm.thetad_to_qd(thetad), s, ik.elbow, ok, why)
+        jr = JointRelease(
+            theta=ik.theta,
+            thetad=thetad,
+            q=arm.theta_to_q(ik.theta, psi),
+            qd=arm.thetad_to_qd(thetad),
+            speed_ratio=s,
+            elbow=ik.elbow,
+            success=ok,
+            reason=why,
+        )
         if best is None or (jr.success and not best.success) or (jr.success == best.success and s < best.speed_ratio):
             best = jr
     if best is None:
         nan = np.full(spec.n, np.nan)
-        return JointRelease(np.full(3, np.nan), np.full(3, np.nan), nan, nan, math.inf, "", False, "; ".join(reasons))
+        return JointRelease(
+            theta=np.full(3, np.nan),
+            thetad=np.full(3, np.nan),
+            q=nan,
+            qd=nan,
+            speed_ratio=math.inf,
+            elbow="",
+            success=False,
+            reason="; ".join(reasons),
+        )
     return best
 
 
@@ -299,5 +327,12 @@ def trapezoidal_throw(
     T = np.abs(qd_release) / (config.accel_scale * spec.qdd_max)
     lead = float(np.max(T)) + config.hold_before_s
     t_start = max(0.0, config.gripper_delay_s - lead)
-    return TrapezoidalThrow(q_release, qd_release, T, config.hold_before_s, config.hold_after_s, t_start)
+    return TrapezoidalThrow(
+        q_release=q_release,
+        qd_release=qd_release,
+        accel_times_s=T,
+        hold_before_s=config.hold_before_s,
+        hold_after_s=config.hold_after_s,
+        t_start_s=t_start,
+    )
 

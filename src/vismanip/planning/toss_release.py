@@ -139,6 +139,131 @@ def _v_from_x(x: np.ndarray, target: np.ndarray, g: float) -> tuple[np.ndarray, 
     return np.array([vx, vy]), t
 
 
+@dataclass(frozen=True)
+class _ReleaseProblem:
+    """The release problem of report Sec. III.6.1 over ``x = (p_x, p_y, v_y)`` (eq. 23).
+
+    Minimise the release energy per unit mass (eq. 20)::
+
+        J = g p_y + (v_x^2 + v_y^2) / 2
+
+    where the drag-free flight to the target ``(x_end, y_end)`` fixes the flight time and
+    ``v_x`` (eq. 22, written for a target at height ``y_end`` rather than 0; :func:`_v_from_x`)::
+
+        t_end = (v_y + sqrt(v_y^2 + 2 g (p_y - y_end))) / g,     v_x = (x_end - p_x) / t_end
+
+    subject to eq. 21, ``L_min^2 <= p_x^2 + p_y^2 <= L_max^2``, ``0 <= v_x^2 + v_y^2 <= V_max^2``,
+    and the release direction ``p_x v_x + p_y v_y = 0`` (the ball leaves perpendicular to the
+    arm). Additions: the release stays above ``y_min`` (``clearance_m`` above the base plane),
+    the square root of eq. 22 is real, and the ball comes down at least
+    ``min_descent_angle_rad`` below horizontal (a shallow ball hits the cup's rim).
+    """
+
+    target: np.ndarray
+    g: float
+    L_min: float
+    L_max: float
+    v_max: float
+    y_min: float
+    min_descent_angle_rad: float
+
+    def cost(self, x: np.ndarray) -> float:  # eq. 20
+        v, _ = _v_from_x(x, self.target, self.g)
+        return self.g * x[1] + 0.5 * (v @ v)
+
+    def ineq(self, x: np.ndarray) -> np.ndarray:  # eq. 21 as c(x) >= 0 (SciPy's sign), plus the additions
+        g, target = self.g, self.target
+        v, t = _v_from_x(x, target, g)
+        p = x[:2]
+        vy_end = v[1] - g * t
+        cons = [
+            p @ p - self.L_min**2,  # -(p_x^2 + p_y^2) + L_min^2 <= 0
+            self.L_max**2 - p @ p,  # p_x^2 + p_y^2 - L_max^2 <= 0
+            v @ v,  # -(v_x^2 + v_y^2) <= 0
+            self.v_max**2 - v @ v,  # v_x^2 + v_y^2 - V_max^2 <= 0
+            x[1] - self.y_min,  # release above the table
+            x[2] ** 2 + 2.0 * g * (x[1] - target[1]),  # eq. 22's square root is real
+            -vy_end - math.tan(self.min_descent_angle_rad) * v[0],  # descent angle
+        ]
+        return np.array(cons)
+
+    def eq(self, x: np.ndarray) -> np.ndarray:  # p_x v_x + p_y v_y = 0
+        v, _ = _v_from_x(x, self.target, self.g)
+        return np.array([x[:2] @ v])
+
+    def solve_from(self, phi0: float) -> ReleaseSolution:
+        """SLSQP from the release angle guess ``phi0`` (rad): the middle of the reach band,
+        moving forward perpendicular to the arm; the solution and whether it is feasible."""
+        g = self.g
+        r0 = 0.5 * (self.L_min + self.L_max)
+        p0 = r0 * np.array([math.cos(phi0), math.sin(phi0)])
+        d = np.array([-math.sin(phi0), math.cos(phi0)])
+        if d[0] < 0:
+            d = -d
+        x0 = np.array([p0[0], p0[1], 2.5 * d[1]])
+        res = scipy.optimize.minimize(
+            self.cost,
+            x0,
+            method="SLSQP",
+            constraints=[{"type": "ineq", "fun": self.ineq}, {"type": "eq", "fun": self.eq}],
+            options={"maxiter": 200, "ftol": 1e-10},
+        )
+        x = res.x
+        v, t = _v_from_x(x, self.target, g)
+        p = x[:2].copy()
+        feasible = bool(np.all(self.ineq(x) >= -1e-6) and abs(self.eq(x)[0]) < 1e-6)
+        return ReleaseSolution(
+            p=p,
+            v=v,
+            t_flight_s=float(t),
+            cost=float(self.cost(x)),
+            phi=float(math.atan2(p[1], p[0])),
+            omega_t=float(np.linalg.norm(v) / max(np.linalg.norm(p), 1e-12)),  # eq. 24
+            descent_angle_rad=float(math.atan2(-(v[1] - g * t), v[0])),
+            success=bool(res.success and feasible and v[0] > 0),
+            reason=""
+            if (res.success and feasible and v[0] > 0)
+            else f"SLSQP from phi0={phi0:.2f}: {res.message}; constraints met: {feasible}; forward: {v[0] > 0}",
+        )
+
+
+def _distinct(sols: list[ReleaseSolution]) -> list[ReleaseSolution]:
+    """The solutions lowest cost first, each local solution once (1e-4 apart in p or v)."""
+    sols.sort(key=lambda s: s.cost)
+    distinct: list[ReleaseSolution] = []
+    for s in sols:
+        if all(np.linalg.norm(s.p - d.p) > 1e-4 or np.linalg.norm(s.v - d.v) > 1e-4 for d in distinct):
+            distinct.append(s)
+    return distinct
+
+
+def _explained_failures(fails: list[ReleaseSolution], problem: _ReleaseProblem) -> list[ReleaseSolution]:
+    """The failed starts lowest cost first, the most common cause said in plain words."""
+    if not fails:
+        nan2 = np.full(2, np.nan)
+        fails = [
+            ReleaseSolution(
+                p=nan2,
+                v=np.full(2, np.nan),
+                t_flight_s=math.nan,
+                cost=math.inf,
+                phi=math.nan,
+                omega_t=math.nan,
+                descent_angle_rad=math.nan,
+                success=False,
+                reason="no start",
+            )
+        ]
+    v_need = _min_speed_drag_free(problem.target, problem.L_max, problem.g)
+    if v_need > problem.v_max:
+        why = (
+            f"cup too far: reaching it needs at least {v_need:.2f} m/s at the rim of the reach, "
+            f"V_max is {problem.v_max:.2f} m/s"
+        )
+        fails = [replace(f, reason=f"{why} ({f.reason})") for f in fails]
+    return sorted(fails, key=lambda s: s.cost)
+
+
 def optimize_release(
     arm: PlanarArm,
     target: Sequence[float],
@@ -147,7 +272,9 @@ def optimize_release(
     y_min: float = -math.inf,
     phi_starts: Sequence[float] | None = None,
 ) -> list[ReleaseSolution]:
-    """Solve the release problem of eq. 23 from several starts (see module doc).
+    """Solve the release problem of eq. 23 (:class:`_ReleaseProblem`) from several starts.
+
+    SciPy's SLSQP runs from each release-angle guess (over-arm and under-arm).
 
     Parameters
     ----------
@@ -165,87 +292,29 @@ def optimize_release(
     target = np.asarray(target, dtype=float)
     if target.shape != (2,):
         raise ValueError(f"optimize_release: target must be (x_end, y_end), shape (2,), got {target.shape}")
-    g = config.g
     v_max = config.v_max_m_s if v_max is None else v_max
     if v_max is None:
         raise ValueError("optimize_release: give v_max (m/s) or config.v_max_m_s")
-    L_max = config.l_max_ratio * arm.reach
-    L_min = config.l_min_ratio * arm.reach
-    if target[0] <= L_max:
-        log.debug("target x %.3f m is within the reach %.3f m", target[0], L_max)
-
-    def cost(x):  # eq. 20
-        v, _ = _v_from_x(x, target, g)
-        return g * x[1] + 0.5 * (v @ v)
-
-    def ineq(x):  # eq. 21 as c(x) >= 0 (SciPy's sign), plus the additions of the module doc
-        v, t = _v_from_x(x, target, g)
-        p = x[:2]
-        vy_end = v[1] - g * t
-        cons = [
-            p @ p - L_min**2,  # -(p_x^2 + p_y^2) + L_min^2 <= 0
-            L_max**2 - p @ p,  # p_x^2 + p_y^2 - L_max^2 <= 0
-            v @ v,  # -(v_x^2 + v_y^2) <= 0
-            v_max**2 - v @ v,  # v_x^2 + v_y^2 - V_max^2 <= 0
-            x[1] - y_min,  # release above the table
-            x[2] ** 2 + 2.0 * g * (x[1] - target[1]),  # eq. 22's square root is real
-            -vy_end - math.tan(config.min_descent_angle_rad) * v[0],  # descent angle
-        ]
-        return np.array(cons)
-
-    def eq(x):  # p_x v_x + p_y v_y = 0
-        v, _ = _v_from_x(x, target, g)
-        return np.array([x[:2] @ v])
-
+    problem = _ReleaseProblem(
+        target=target,
+        g=config.g,
+        L_min=config.l_min_ratio * arm.reach,
+        L_max=config.l_max_ratio * arm.reach,
+        v_max=v_max,
+        y_min=y_min,
+        min_descent_angle_rad=config.min_descent_angle_rad,
+    )
+    if target[0] <= problem.L_max:
+        log.debug("target x %.3f m is within the reach %.3f m", target[0], problem.L_max)
     sols: list[ReleaseSolution] = []
     fails: list[ReleaseSolution] = []
     for phi0 in config.starts if phi_starts is None else phi_starts:
-        r0 = 0.5 * (L_min + L_max)
-        p0 = r0 * np.array([math.cos(phi0), math.sin(phi0)])
-        d = np.array([-math.sin(phi0), math.cos(phi0)])
-        if d[0] < 0:
-            d = -d
-        x0 = np.array([p0[0], p0[1], 2.5 * d[1]])
-        res = scipy.optimize.minimize(
-            cost,
-            x0,
-            method="SLSQP",
-            constraints=[{"type": "ineq", "fun": ineq}, {"type": "eq", "fun": eq}],
-            options={"maxiter": 200, "ftol": 1e-10},
-        )
-        x = res.x
-        v, t = _v_from_x(x, target, g)
-        p = x[:2].copy()
-        feasible = bool(np.all(ineq(x) >= -1e-6) and abs(eq(x)[0]) < 1e-6)
-        sol = ReleaseSolution(
-            p=p,
-            v=v,
-            t_flight_s=float(t),
-            cost=float(cost(x)),
-            phi=float(math.atan2(p[1], p[0])),
-            omega_t=float(np.linalg.norm(v) / max(np.linalg.norm(p), 1e-12)),  # eq. 24
-            descent_angle_rad=float(math.atan2(-(v[1] - g * t), v[0])),
-            success=bool(res.success and feasible and v[0] > 0),
-            reason=""
-            if (res.success and feasible and v[0] > 0)
-            else f"SLSQP from phi0={phi0:.2f}: {res.message}; constraints met: {feasible}; forward: {v[0] > 0}",
-        )
+        sol = problem.solve_from(phi0)
         (sols if sol.success else fails).append(sol)
-    sols.sort(key=lambda s: s.cost)
-    distinct: list[ReleaseSolution] = []
-    for s in sols:
-        if all(np.linalg.norm(s.p - d.p) > 1e-4 or np.linalg.norm(s.v - d.v) > 1e-4 for d in distinct):
-            distinct.append(s)
+    distinct = _distinct(sols)
     if distinct:
         return distinct
-    if not fails:
-        fails = [ReleaseSolution(np.full(2, np.nan), np.full(2, np.nan), math.nan, math.inf, math.nan, math.nan, math.nan, False, "no start")]
-    # explain the most common cause in plain words
-    v_need = _min_speed_drag_free(target, L_max, g)
-    if v_need > v_max:
-        why = f"cup too far: reaching it needs at least {v_need:.2f} m/s at the rim of the reach, V_max is {v_max:.2f} m/s"
-        fails = [replace(f, reason=f"{why} ({f.reason})") for f in fails]
-    return sorted(fails, key=lambda s: s.cost)
+    return _explained_failures(fails, problem)
 
 
 def _min_speed_drag_free(target: np.ndarray, r: float, g: float) -> float:
