@@ -56,10 +56,10 @@ def test_nearest_reachable_stays_in_range_and_beats_clipping():
 
 
 def test_planning_spec_keeps_inside_the_joint_ranges():
-    from vismanip.skills.intercept import _planning_spec
+    from vismanip.skills.intercept import planning_spec
 
     spec = crs_catalyst5()
-    plan = _planning_spec(spec, 0.9, 0.02)
+    plan = planning_spec(spec, 0.9, 0.02)
     np.testing.assert_allclose(plan.q_min, spec.q_min + 0.02)
     np.testing.assert_allclose(plan.q_max, spec.q_max - 0.02)
     np.testing.assert_allclose(plan.qd_max, 0.9 * spec.qd_max)
@@ -157,14 +157,11 @@ def test_volume_prior_for_the_unmeasured_depth_velocity():
     from vismanip.camera.kinect import thesis_T_world_cam
     from vismanip.planning.interception import predict_position
     from vismanip.robot.models.crs_catalyst5 import crs_working_volume
-    from vismanip.skills.intercept import BlurInterceptor
+    from vismanip.skills.intercept.velocity import VolumePrior
 
-    sk = BlurInterceptor()
-    sk.T_world_cam = thesis_T_world_cam()
-    sk.volume = crs_working_volume(crs_catalyst5())
-    sk.gravity = np.array([0.0, 0.0, -9.81])
-    sk.t_deadline = 0.11
-    R, t = sk.T_world_cam[:3, :3], sk.T_world_cam[:3, 3]
+    sk = VolumePrior(crs_working_volume(crs_catalyst5()), np.array([0.0, 0.0, -9.81]), 0.11)
+    T_world_cam = thesis_T_world_cam()
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
     # a cup 0.45 m off the optical axis, flying into the volume with 3 m/s along the camera's z
     p_w = sk.volume.center + np.array([-0.45, -0.25, 0.05])
     p_cam = R.T @ (p_w - t)
@@ -173,7 +170,7 @@ def test_volume_prior_for_the_unmeasured_depth_velocity():
     # what the blur measures: the image motion, z u_dot / f = X_dot - (X / Z) Z_dot
     v_img = v_true_c[:2] - p_cam[:2] / p_cam[2] * v_true_c[2]
     for sign in (1.0, -1.0):  # the blur's sign may be unknown: either is accepted
-        v_c, flipped = sk._vz_by_volume(p_cam, sign * np.append(v_img, 0.0), 0.0, free_sign=True)
+        v_c, flipped = sk.vz(p_cam, sign * np.append(v_img, 0.0), 0.0, True, T_world_cam, 6.0)
         assert flipped == (sign < 0)
         np.testing.assert_allclose(v_c[:2] - p_cam[:2] / p_cam[2] * v_c[2], v_img, atol=1e-12)
         p_pred = predict_position(p_w, R @ v_c, 0.11, sk.gravity)
@@ -181,3 +178,15 @@ def test_volume_prior_for_the_unmeasured_depth_velocity():
         assert abs(v_c[2]) <= abs(v_true_c[2]) + 1e-9  # the least depth motion that gets it there
     # v_z = 0 (the thesis) leaves the prediction outside the volume for this throw
     assert not sk.volume.contains(predict_position(p_w, R @ np.append(v_img, 0.0), 0.11, sk.gravity))
+
+
+@pytest.mark.parametrize("skill", ["intercept-blur", "intercept-two-frame"])
+def test_an_unknown_option_is_named_with_the_valid_ones(skill):
+    """``--set foo=1``: the same ValueError as every skill's (skills.options.apply_options)."""
+    from vismanip.skills import make_skill
+
+    with pytest.raises(ValueError, match=rf"^{skill}: unknown option 'foo'; options: accel, area_range_mm2, .*, trajectory$"):
+        make_skill(skill, foo=1)
+    assert make_skill(skill, gate_m=0.2).config.gate_m == 0.2
+    with pytest.raises(ValueError, match="InterceptSkillConfig.rendezvous: expected 'reaction' or 'earliest', got 'x'"):
+        make_skill(skill, rendezvous="x")
