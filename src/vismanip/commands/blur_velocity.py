@@ -20,6 +20,7 @@ import argparse
 import json
 import logging
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
@@ -89,29 +90,102 @@ def _read(path: str, flags: int):
     return img, why
 
 
+@dataclass
+class _Inputs:
+    """The images of one run: colour (BGR, as OpenCV reads it) and depth (raw units)."""
+
+    bgr: np.ndarray
+    raw_depth: np.ndarray
+
+
+def _read_inputs(args: argparse.Namespace, err: Console) -> _Inputs | None:
+    """The checked images and options, or None after printing what is wrong."""
+    bgr, why = _read(args.image, cv2.IMREAD_COLOR)
+    if bgr is None:
+        err.print(f"[red]error:[/red] cannot read image {args.image!r}: {why}")
+        return None
+    raw, why = _read(args.depth, cv2.IMREAD_UNCHANGED)
+    if raw is None:
+        err.print(f"[red]error:[/red] cannot read depth image {args.depth!r}: {why}")
+        return None
+    if raw.ndim != 2 or raw.shape != bgr.shape[:2]:
+        err.print(f"[red]error:[/red] --depth: expected a one-channel image of {bgr.shape[1]}x{bgr.shape[0]} px, got shape {raw.shape}")
+        return None
+    for name in ("depth_scale_m", "exposure_s"):
+        if not getattr(args, name) > 0:
+            err.print(f"[red]error:[/red] --{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
+            return None
+    if not 0.0 <= args.depth_fraction <= 1.0:
+        err.print(f"[red]error:[/red] --depth-fraction: expected a value in [0, 1], got {args.depth_fraction!r}")
+        return None
+    return _Inputs(bgr=bgr, raw_depth=raw)
+
+
+def _read_background(args: argparse.Namespace, bgr: np.ndarray, err: Console) -> tuple[bool, np.ndarray | None]:
+    """``(ok, background RGB or None)``; ok is False after printing why ``--background-image`` is unusable."""
+    if not args.background_image:
+        return True, None
+    bg_bgr, why = _read(args.background_image, cv2.IMREAD_COLOR)
+    if bg_bgr is None:
+        err.print(f"[red]error:[/red] cannot read background image {args.background_image!r}: {why}")
+        return False, None
+    if bg_bgr.shape != bgr.shape:
+        err.print(f"[red]error:[/red] --background-image: expected an image of {bgr.shape[1]}x{bgr.shape[0]} px, got {bg_bgr.shape[1]}x{bg_bgr.shape[0]}")
+        return False, None
+    return True, cv2.cvtColor(bg_bgr, cv2.COLOR_BGR2RGB)
+
+
+def _velocity_data(det, bv) -> dict:
+    """The JSON fields of a blur measurement (camera frame, SI; pixels where named)."""
+    est = bv.estimate
+    return {
+        "success": bv.success,
+        "reason": bv.reason,
+        "center_uv_px": det.blob.center_uv.tolist(),
+        "area_mm2": det.blob.area_mm2,
+        "p_cam_m": bv.p_cam.tolist(),
+        "v_cam_mps": [None if not math.isfinite(x) else x for x in bv.v_cam.tolist()],
+        "speed_mps": bv.speed_mps,
+        "speed_small_angle_mps": bv.speed_small_angle_mps,
+        "speed_lin_mps": bv.speed_lin_mps,
+        "theta_rad": bv.theta_rad,
+        "blurred": est.blurred,
+        "direction_uv": est.direction_uv.tolist(),
+        "direction_sign_known": est.sign_known,
+        "blur_length_px": est.K_px,
+        "D_px": est.D_px,
+        "regime": est.regime,
+    }
+
+
+def _velocity_table(det, bv) -> Table:
+    """The measured position, velocity and blur parameters, with the thesis' equation numbers."""
+    est = bv.estimate
+    table = Table(title="Velocity from motion blur (papers/004)")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    table.add_column("unit")
+    table.add_row("object centre (u, v)", f"{det.blob.center_uv[0]:.1f}, {det.blob.center_uv[1]:.1f}", "px")
+    table.add_row("blob area at its depth", f"{det.blob.area_mm2:.0f}", "mm^2")
+    table.add_row("position (x, y, z), camera", ", ".join(f"{x:.3f}" for x in bv.p_cam), "m")
+    table.add_row("velocity (vx, vy, vz=0), camera", ", ".join(f"{x:.3f}" for x in bv.v_cam), "m/s")
+    table.add_row("speed, eq. 17 / eq. 21 / eq. 22", f"{bv.speed_mps:.3f} / {bv.speed_small_angle_mps:.3f} / {bv.speed_lin_mps:.3f}", "m/s")
+    table.add_row("theta (eqs. 14-15)", f"{math.degrees(bv.theta_rad):.2f}", "deg")
+    table.add_row("blur length K / D (eq. 13)", f"{est.K_px:.2f} / {est.D_px:.2f}", "px")
+    table.add_row("regime", est.regime or "-", "-")
+    table.add_row("direction sign", "known" if est.sign_known else "undetermined (one frame)", "-")
+    return table
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip blur-velocity``; returns the exit status."""
     out = Console()
     err = Console(stderr=True, soft_wrap=True)
-    bgr, why = _read(args.image, cv2.IMREAD_COLOR)
-    if bgr is None:
-        err.print(f"[red]error:[/red] cannot read image {args.image!r}: {why}")
+    inputs = _read_inputs(args, err)
+    if inputs is None:
         return 2
-    raw, why = _read(args.depth, cv2.IMREAD_UNCHANGED)
-    if raw is None:
-        err.print(f"[red]error:[/red] cannot read depth image {args.depth!r}: {why}")
-        return 2
-    if raw.ndim != 2 or raw.shape != bgr.shape[:2]:
-        err.print(f"[red]error:[/red] --depth: expected a one-channel image of {bgr.shape[1]}x{bgr.shape[0]} px, got shape {raw.shape}")
-        return 2
-    for name in ("depth_scale_m", "exposure_s"):
-        if not getattr(args, name) > 0:
-            err.print(f"[red]error:[/red] --{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
-            return 2
-    if not 0.0 <= args.depth_fraction <= 1.0:
-        err.print(f"[red]error:[/red] --depth-fraction: expected a value in [0, 1], got {args.depth_fraction!r}")
-        return 2
-    depth = raw.astype(np.float64) * args.depth_scale_m
+    bgr = inputs.bgr
+    depth = inputs.raw_depth.astype(np.float64) * args.depth_scale_m
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
     rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     cam = _camera(args, bgr.shape[1], bgr.shape[0])
@@ -126,58 +200,18 @@ def run(args: argparse.Namespace) -> int:
         err.print(f"[red]object not found:[/red] {det.reason}")
         return 1
     cfg = BlurConfig(depth_exposure_fraction=args.depth_fraction, theta_mode=args.theta)
-    bg_rgb = None
-    if args.background_image:
-        bg_bgr, why = _read(args.background_image, cv2.IMREAD_COLOR)
-        if bg_bgr is None:
-            err.print(f"[red]error:[/red] cannot read background image {args.background_image!r}: {why}")
-            return 2
-        if bg_bgr.shape != bgr.shape:
-            err.print(f"[red]error:[/red] --background-image: expected an image of {bgr.shape[1]}x{bgr.shape[0]} px, got {bg_bgr.shape[1]}x{bg_bgr.shape[0]}")
-            return 2
-        bg_rgb = cv2.cvtColor(bg_bgr, cv2.COLOR_BGR2RGB)
+    ok, bg_rgb = _read_background(args, bgr, err)
+    if not ok:
+        return 2
     bv = blur_velocity(rgb, depth, det.blob, cam, args.exposure_s, cfg, rng=np.random.default_rng(args.seed), background_rgb=bg_rgb)
-    est = bv.estimate
-    data.update(
-        {
-            "success": bv.success,
-            "reason": bv.reason,
-            "center_uv_px": det.blob.center_uv.tolist(),
-            "area_mm2": det.blob.area_mm2,
-            "p_cam_m": bv.p_cam.tolist(),
-            "v_cam_mps": [None if not math.isfinite(x) else x for x in bv.v_cam.tolist()],
-            "speed_mps": bv.speed_mps,
-            "speed_small_angle_mps": bv.speed_small_angle_mps,
-            "speed_lin_mps": bv.speed_lin_mps,
-            "theta_rad": bv.theta_rad,
-            "blurred": est.blurred,
-            "direction_uv": est.direction_uv.tolist(),
-            "direction_sign_known": est.sign_known,
-            "blur_length_px": est.K_px,
-            "D_px": est.D_px,
-            "regime": est.regime,
-        }
-    )
+    data.update(_velocity_data(det, bv))
     data = json.loads(json.dumps(data, default=float).replace("NaN", "null"))
     if args.json:
         Path(args.json).write_text(json.dumps(data, indent=2))
     if not bv.success:
         err.print(f"[red]blur not measured:[/red] {bv.reason}")
         return 1
-    table = Table(title="Velocity from motion blur (papers/004)")
-    table.add_column("quantity")
-    table.add_column("value", justify="right")
-    table.add_column("unit")
-    table.add_row("object centre (u, v)", f"{det.blob.center_uv[0]:.1f}, {det.blob.center_uv[1]:.1f}", "px")
-    table.add_row("blob area at its depth", f"{det.blob.area_mm2:.0f}", "mm^2")
-    table.add_row("position (x, y, z), camera", ", ".join(f"{x:.3f}" for x in bv.p_cam), "m")
-    table.add_row("velocity (vx, vy, vz=0), camera", ", ".join(f"{x:.3f}" for x in bv.v_cam), "m/s")
-    table.add_row("speed, eq. 17 / eq. 21 / eq. 22", f"{bv.speed_mps:.3f} / {bv.speed_small_angle_mps:.3f} / {bv.speed_lin_mps:.3f}", "m/s")
-    table.add_row("theta (eqs. 14-15)", f"{math.degrees(bv.theta_rad):.2f}", "deg")
-    table.add_row("blur length K / D (eq. 13)", f"{est.K_px:.2f} / {est.D_px:.2f}", "px")
-    table.add_row("regime", est.regime or "-", "-")
-    table.add_row("direction sign", "known" if est.sign_known else "undetermined (one frame)", "-")
-    out.print(table)
+    out.print(_velocity_table(det, bv))
     if args.json:
         out.print(f"wrote {args.json}")
     return 0

@@ -17,6 +17,7 @@ import numpy as np
 
 from ..bench.campaign import build_world, run_trial
 from ..bench.scenario import load_scenario, scenario_names
+from ..runtime import ReportKey
 from ..skills import SKILLS, best_catching_skill, skill_names
 from ..viz.plots import plot_curves, plot_paths
 from ..viz.video import side_by_side_video
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
         if rec.tool_m:
             plot_paths(
                 out / "paths.png", rec.t_s, np.array(rec.ball_m), np.array(rec.tool_m),
-                title=f"trial {tr.index}: {tr.reason}", catch_time_s=tr.skill_report.get("t_catch_s"),
+                title=f"trial {tr.index}: {tr.reason}", catch_time_s=tr.skill_report.get(ReportKey.T_CATCH_S),
             )
         data["recorded_trial"] = {"index": tr.index, "success": tr.success, "reason": tr.reason}
         world.close()
@@ -76,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     if pred and pred.get("by_lead"):
         written += _prediction_outputs(out, data)
     if not args.no_video:
-        errs = tr.skill_report.get("servo_error_norm")
+        errs = tr.skill_report.get(ReportKey.SERVO_ERROR_NORM)
         if errs:
             t_s, e = zip(*errs)
             plot_curves(out / "servo_error.png", {"|e_s| (tracking law)": (t_s, e)}, "t (s)",

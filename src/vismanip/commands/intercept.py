@@ -18,7 +18,7 @@ the comparison and writes into the output folder:
 - ``paths.png``: that episode's cup and paddle paths;
 - ``blur_error.png``: the blur estimator's speed error on lab-rendered frames of the cup
   moving at known speeds (2-7 m/s) across the image, against speed and against direction
-  (:func:`vismanip.bench.intercept.blur_study`), and ``blur_study.json`` with the numbers.
+  (:func:`vismanip.bench.intercept_study.blur_study`), and ``blur_study.json`` with the numbers.
 """
 
 from __future__ import annotations
@@ -32,9 +32,10 @@ from pathlib import Path
 import numpy as np
 from rich.table import Table
 
-from ..bench.intercept import intercept_breakdown
+from ..bench.intercept_study import intercept_breakdown
 from ..bench.metrics import median_or_none
 from ..bench.scenario import load_scenario, scenario_names
+from ..runtime import ReportKey
 from ._common import campaign_with_progress, console, write_json
 
 NAME = "intercept"
@@ -79,8 +80,8 @@ def _summary(result) -> dict:
     trials = result.per_trial
     serr = [t.metrics.get("speed_error_measured_axes") for t in trials]
     start = [
-        (t.skill_report.get("t_motion_start_s") - t.skill_report.get("t_first_detection_s"))
-        if t.skill_report.get("t_motion_start_s") is not None and t.skill_report.get("t_first_detection_s") is not None
+        (t.skill_report.get(ReportKey.T_MOTION_START_S) - t.skill_report.get(ReportKey.T_FIRST_DETECTION_S))
+        if t.skill_report.get(ReportKey.T_MOTION_START_S) is not None and t.skill_report.get(ReportKey.T_FIRST_DETECTION_S) is not None
         else None
         for t in trials
     ]
@@ -149,10 +150,10 @@ def _overlay_factory(report: dict, camera, T_world_cam: np.ndarray):
     predicted interception point on the Kinect image."""
     import cv2
 
-    blur = report.get("blur") or {}
-    est = report.get("first_estimate") or {}
-    first_idx = report.get("first_detection_frame")
-    plans = report.get("plans") or []
+    blur = report.get(ReportKey.BLUR) or {}
+    est = report.get(ReportKey.FIRST_ESTIMATE) or {}
+    first_idx = report.get(ReportKey.FIRST_DETECTION_FRAME)
+    plans = report.get(ReportKey.PLANS) or []
     R_cw = T_world_cam[:3, :3].T
     t_cw = -R_cw @ T_world_cam[:3, 3]
 
@@ -195,36 +196,29 @@ VIDEO_FPS = 30.0  # so the video plays 8x slower than real time
 def _recorded_trial(scenario, skill_name: str, index: int, seed: int, world, observer_rate_hz: float):
     """Trial ``index`` of the campaign, as :func:`vismanip.bench.campaign.run_trial` runs it
     (the same throw and randomness), recorded with the outside view at ``observer_rate_hz``."""
-    from ..bench.campaign import TrialResult, trial_rng
-    from ..bench.scenario import make_task, skill_extras
-    from ..sim.runner import run_episode
-    from ..skills import make_skill
+    from ..bench.campaign import run_trial
 
-    rng = trial_rng(seed, index)
-    task = make_task(scenario, rng)
-    skill = make_skill(skill_name)
-    q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
-    ep = run_episode(world, skill, task, rng=rng, q0=q0, record=True, observer_rate_hz=observer_rate_hz,
-                     extras=skill_extras(scenario, task))
-    tr = TrialResult(index, seed, ep.success, ep.reason, ep.catch_error_m, ep.clipped_commands, ep.wall_s, ep.sim_s,
-                     ep.timing_s, ep.skill_report, ep.task or {}, ep.metrics)
-    return tr, ep
+    return run_trial(scenario, skill_name, index, seed, world, record=True, observer_rate_hz=observer_rate_hz)
 
 
-def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+def _check_args(args: argparse.Namespace, scenario) -> bool:
+    """True when the scenario and the arguments are usable; otherwise prints why and returns False."""
     if scenario.task != "intercept":
         console.print(f"[red]scenario {scenario.name!r} is not an interception scenario (task = {scenario.task!r})[/]")
-        return 2
+        return False
     if args.trials < 1 or args.workers < 1 or args.study_directions < 0:
         console.print("[red]--trials and --workers must be >= 1 and --study-directions >= 0[/]")
-        return 2
+        return False
     lo, hi = args.study_depth
     if not 0.0 < lo < hi:
         console.print(f"[red]--study-depth: expected 0 < MIN < MAX (m), got {lo} {hi}[/]")
-        return 2
-    out = Path(args.out or Path("vismanip-out") / time.strftime("intercept-%Y%m%d-%H%M%S"))
-    out.mkdir(parents=True, exist_ok=True)
+        return False
+    return True
+
+
+def _compare_skills(scenario, args: argparse.Namespace) -> dict:
+    """Both skills' campaigns on the same throws, printed as the comparison table; the results
+    document (``results.json``) without the recorded trial and the blur study."""
     results = {}
     for skill in SKILLS:
         results[skill] = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet)
@@ -232,76 +226,104 @@ def run(args: argparse.Namespace) -> int:
     rb, rt = summaries[0]["success_rate"], summaries[1]["success_rate"]
     ratio = rb / rt if rt > 0 else None
     console.print(comparison_table(summaries, ratio, scenario.name))
-    data = {
+    return {
         "scenario": scenario.name,
         "seed": args.seed,
         "comparison": {"summaries": summaries, "ratio_blur_over_two_frame": ratio, "thesis_success_rate": 21 / 25},
         "campaigns": {s: results[s].as_dict() for s in SKILLS},
     }
+
+
+def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list[str]) -> dict:
+    """Record trial ``--video-trial`` of ``intercept-blur``: ``episode.mp4`` and, when the
+    recording has the cup and paddle paths, ``paths.png`` (appended to ``written``). Returns
+    the trial's outcome for ``results.json``."""
+    from ..bench.campaign import build_world
+    from ..tasks.intercept import detection_camera
+    from ..sim.camera import intrinsics_of
+    from ..sim.scene import camera_mount_T
+    from ..viz.video import side_by_side_video
+
+    world = build_world(scenario)
+    tr, ep = _recorded_trial(scenario, SKILLS[0], args.video_trial, args.seed, world, OBSERVER_RATE_HZ)
+    rec = ep.recording
+    cam_cfg = detection_camera(scenario)
+    frames = rec.camera_frames.get(cam_cfg.name, [])
+    overlay = _overlay_factory(tr.skill_report, intrinsics_of(cam_cfg), camera_mount_T(cam_cfg))
+    side_by_side_video(
+        out / "episode.mp4", rec.observer, frames, fps=VIDEO_FPS,
+        camera_title=f"Kinect RGB, {OBSERVER_RATE_HZ / VIDEO_FPS:.0f}x slow", overlay=overlay,
+    )
+    truth = ep.metrics.get("truth") or {}
+    if rec.tool_m and truth.get("cup_m"):
+        _plot_recorded_paths(out / "paths.png", scenario, tr, rec, truth)
+        written.append("paths.png")
+    written.append("episode.mp4")
+    world.close()
+    return {"index": tr.index, "success": tr.success, "reason": tr.reason}
+
+
+def _plot_recorded_paths(path: Path, scenario, tr, rec, truth: dict) -> None:
+    """:func:`_plot_paths` of a recorded trial, from the first recorded cup position after the
+    launch (before it, the cup is parked)."""
+    from ..tasks.intercept import working_volume_of
+
+    t_launch = float(tr.task.get("launch_time_s", 0.0))
+    t0 = min((t for t in truth["t_s"] if t >= t_launch - 1e-9), default=t_launch)
+    ts = np.array([t for t in rec.t_s if t >= t0])
+    P = np.asarray(truth["cup_m"])
+    cup = np.array([[np.interp(t, truth["t_s"], P[:, k]) for k in range(3)] for t in ts])
+    tool = np.array([p for t, p in zip(rec.t_s, rec.tool_m) if t >= t0])
+    _plot_paths(
+        path, ts, cup, tool, working_volume_of(scenario),
+        title=f"intercept-blur, trial {tr.index}: {tr.reason}", contact_s=tr.metrics.get("contact_time_s"),
+        deadline_s=tr.skill_report.get(ReportKey.T_DEADLINE_S),
+    )
+
+
+def _run_blur_study(scenario, args: argparse.Namespace, out: Path, written: list[str]) -> dict:
+    """The blur estimator on lab-rendered frames: ``blur_study.json`` and ``blur_error.png``
+    (appended to ``written``) and a printed line; returns the study's numbers without its rows."""
+    from ..bench.intercept_study import blur_study
+
+    rows = blur_study(
+        scenario, directions_deg=tuple(np.linspace(0.0, 360.0, args.study_directions, endpoint=False)), seed=args.seed,
+        depth_range_m=tuple(args.study_depth),
+    )
+    errs = [r.speed_error for r in rows]
+    ok = [e for e in errs if math.isfinite(e)]
+    study = {
+        "frames": len(rows),
+        "measured": len(ok),
+        "median_abs_speed_error": float(np.median(np.abs(ok))) if ok else None,
+        "median_speed_error": float(np.median(ok)) if ok else None,
+        "depth_range_m": list(args.study_depth),
+        "rows": [r.__dict__ for r in rows],
+    }
+    write_json(out / "blur_study.json", study)
+    _plot_blur_study(out / "blur_error.png", rows)
+    written += ["blur_study.json", "blur_error.png"]
+    if ok:
+        console.print(
+            f"blur estimator on {len(rows)} lab-rendered frames (2-7 m/s): median |speed error| "
+            f"{100 * study['median_abs_speed_error']:.2f} % ({len(ok)} measured)"
+        )
+    return {k: v for k, v in study.items() if k != "rows"}
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``vismanip intercept``; returns the exit status."""
+    scenario = load_scenario(args.scenario)
+    if not _check_args(args, scenario):
+        return 2
+    out = Path(args.out or Path("vismanip-out") / time.strftime("intercept-%Y%m%d-%H%M%S"))
+    out.mkdir(parents=True, exist_ok=True)
+    data = _compare_skills(scenario, args)
     written = ["results.json"]
     if not args.no_video:
-        from ..bench.campaign import build_world
-        from ..bench.intercept import detection_camera
-        from ..sim.camera import intrinsics_of
-        from ..sim.scene import camera_mount_T
-        from ..viz.video import side_by_side_video
-
-        world = build_world(scenario)
-        tr, ep = _recorded_trial(scenario, SKILLS[0], args.video_trial, args.seed, world, OBSERVER_RATE_HZ)
-        rec = ep.recording
-        cam_cfg = detection_camera(scenario)
-        frames = rec.camera_frames.get(cam_cfg.name, [])
-        overlay = _overlay_factory(tr.skill_report, intrinsics_of(cam_cfg), camera_mount_T(cam_cfg))
-        side_by_side_video(
-            out / "episode.mp4", rec.observer, frames, fps=VIDEO_FPS,
-            camera_title=f"Kinect RGB, {OBSERVER_RATE_HZ / VIDEO_FPS:.0f}x slow", overlay=overlay,
-        )
-        truth = ep.metrics.get("truth") or {}
-        if rec.tool_m and truth.get("cup_m"):
-            from ..bench.intercept import working_volume_of
-
-            # from the first recorded cup position after the launch (before it, the cup is parked)
-            t_launch = float(tr.task.get("launch_time_s", 0.0))
-            t0 = min((t for t in truth["t_s"] if t >= t_launch - 1e-9), default=t_launch)
-            ts = np.array([t for t in rec.t_s if t >= t0])
-            P = np.asarray(truth["cup_m"])
-            cup = np.array([[np.interp(t, truth["t_s"], P[:, k]) for k in range(3)] for t in ts])
-            tool = np.array([p for t, p in zip(rec.t_s, rec.tool_m) if t >= t0])
-            _plot_paths(
-                out / "paths.png", ts, cup, tool, working_volume_of(scenario),
-                title=f"intercept-blur, trial {tr.index}: {tr.reason}", contact_s=tr.metrics.get("contact_time_s"),
-                deadline_s=tr.skill_report.get("t_deadline_s"),
-            )
-            written.append("paths.png")
-        written.append("episode.mp4")
-        data["recorded_trial"] = {"index": tr.index, "success": tr.success, "reason": tr.reason}
-        world.close()
+        data["recorded_trial"] = _record_episode(scenario, args, out, written)
     if args.study_directions > 0:
-        from ..bench.intercept import blur_study
-
-        rows = blur_study(
-            scenario, directions_deg=tuple(np.linspace(0.0, 360.0, args.study_directions, endpoint=False)), seed=args.seed,
-            depth_range_m=tuple(args.study_depth),
-        )
-        errs = [r.speed_error for r in rows]
-        ok = [e for e in errs if math.isfinite(e)]
-        study = {
-            "frames": len(rows),
-            "measured": len(ok),
-            "median_abs_speed_error": float(np.median(np.abs(ok))) if ok else None,
-            "median_speed_error": float(np.median(ok)) if ok else None,
-            "depth_range_m": list(args.study_depth),
-            "rows": [r.__dict__ for r in rows],
-        }
-        write_json(out / "blur_study.json", study)
-        _plot_blur_study(out / "blur_error.png", rows)
-        written += ["blur_study.json", "blur_error.png"]
-        data["blur_study"] = {k: v for k, v in study.items() if k != "rows"}
-        if ok:
-            console.print(
-                f"blur estimator on {len(rows)} lab-rendered frames (2-7 m/s): median |speed error| "
-                f"{100 * study['median_abs_speed_error']:.2f} % ({len(ok)} measured)"
-            )
+        data["blur_study"] = _run_blur_study(scenario, args, out, written)
     write_json(out / "results.json", data)
     if args.json:
         write_json(args.json, data)

@@ -85,61 +85,66 @@ def _track(spec, plan, model, cup, dt_nominal: float, cup_r: float, ball_r: floa
     }
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``vismanip plan-toss``; returns the exit status."""
-    out = Console()
-    err = Console(stderr=True, soft_wrap=True)
+def _check_args(args: argparse.Namespace, err: Console) -> bool:
+    """True when the arguments are valid; otherwise prints what is wrong and returns False."""
     if args.trials < 1:
         err.print(f"[red]error:[/red] --trials: expected at least 1, got {args.trials}")
-        return 2
+        return False
     if not 0 <= args.beyond_min_m <= args.beyond_max_m:
         err.print(f"[red]error:[/red] --beyond-min-m / --beyond-max-m: expected 0 <= min <= max (m), got {args.beyond_min_m}, {args.beyond_max_m}")
-        return 2
+        return False
     if args.drag_k < 0 or args.hold_s < 0 or not args.control_period_s > 0:
         err.print("[red]error:[/red] --drag-k and --hold-s must be >= 0 and --control-period-s > 0")
-        return 2
-    spec = get_robot("openmanipulator-x")
-    arm = PlanarArm.from_spec(spec)
-    rng = np.random.default_rng(args.seed)
+        return False
+    return True
+
+
+def _random_cups(arm: PlanarArm, args: argparse.Namespace, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """``args.trials`` cups beyond the reach: their distances from the yaw axis (N,) and their
+    opening centres (N, 3) in the base frame, m."""
     n = args.trials
     d = arm.reach + rng.uniform(args.beyond_min_m, args.beyond_max_m, n)
     az = rng.uniform(-math.pi, math.pi, n)
     cups = np.column_stack([arm.p_shoulder_base[0] + d * np.cos(az), arm.p_shoulder_base[1] + d * np.sin(az), np.full(n, args.rim_z_m)])
-    model = BallisticModel(drag_k=args.drag_k)
-    cfg = TossConfig(hold_before_s=args.hold_s, hold_after_s=args.hold_s)
-    rows = compare_planners(spec, cups, model, cfg, cup_radius_m=args.cup_radius_m, ball_radius_m=args.ball_radius_m)
-    per_cup = []
-    for r, dist in zip(rows, d):
-        item = {
-            "cup_base_m": r.cup_world.tolist(),
-            "beyond_reach_m": float(dist - arm.reach),
-            "drag_free": {"success": r.free.success, "reason": r.free.reason},
-            "drag_aware": {"success": r.drag.success, "reason": r.drag.reason},
-        }
-        if r.free_entry is not None:
-            item["drag_free"].update(
-                speed_m_s=float(np.linalg.norm(r.free.v_release_world)),
-                miss_m=r.free_entry.miss_m,
-                miss_along_m=r.free_entry.miss_along_m,
-                entered=r.free_entry.entered,
-            )
-        if r.drag_entry is not None:
-            item["drag_aware"].update(
-                speed_m_s=float(np.linalg.norm(r.drag.v_release_world)),
-                miss_m=r.drag_entry.miss_m,
-                entered=r.drag_entry.entered,
-                t_release_s=r.drag.t_release_s,
-                t_gripper_open_s=r.drag.t_gripper_open_s,
-                max_torque_ratio=r.drag.max_torque_ratio,
-            )
-            if args.track:
-                item["tracked"] = _track(spec, r.drag, model, r.cup_world, args.control_period_s, args.cup_radius_m, args.ball_radius_m)
-        per_cup.append(item)
+    return d, cups
+
+
+def _cup_item(r, dist: float, arm: PlanarArm, spec, model: BallisticModel, args: argparse.Namespace) -> dict:
+    """One cup's JSON entry: both plans and how they fly (and, with ``--track``, the tracked throw)."""
+    item = {
+        "cup_base_m": r.cup_world.tolist(),
+        "beyond_reach_m": float(dist - arm.reach),
+        "drag_free": {"success": r.free.success, "reason": r.free.reason},
+        "drag_aware": {"success": r.drag.success, "reason": r.drag.reason},
+    }
+    if r.free_entry is not None:
+        item["drag_free"].update(
+            speed_m_s=float(np.linalg.norm(r.free.v_release_world)),
+            miss_m=r.free_entry.miss_m,
+            miss_along_m=r.free_entry.miss_along_m,
+            entered=r.free_entry.entered,
+        )
+    if r.drag_entry is not None:
+        item["drag_aware"].update(
+            speed_m_s=float(np.linalg.norm(r.drag.v_release_world)),
+            miss_m=r.drag_entry.miss_m,
+            entered=r.drag_entry.entered,
+            t_release_s=r.drag.t_release_s,
+            t_gripper_open_s=r.drag.t_gripper_open_s,
+            max_torque_ratio=r.drag.max_torque_ratio,
+        )
+        if args.track:
+            item["tracked"] = _track(spec, r.drag, model, r.cup_world, args.control_period_s, args.cup_radius_m, args.ball_radius_m)
+    return item
+
+
+def _summary(per_cup: list[dict], n: int, drag_k: float) -> dict:
+    """Counts and miss statistics of both planners (and of the tracked throws, where there are any)."""
     free_ok = [c for c in per_cup if "miss_m" in c["drag_free"]]
     drag_ok = [c for c in per_cup if "miss_m" in c["drag_aware"]]
     summary = {
         "trials": n,
-        "drag_k_per_m": args.drag_k,
+        "drag_k_per_m": drag_k,
         "drag_free_plans": len(free_ok),
         "drag_free_entered_with_drag": sum(c["drag_free"]["entered"] for c in free_ok),
         "drag_free_miss_m": _stats([c["drag_free"]["miss_m"] for c in free_ok]),
@@ -159,6 +164,13 @@ def run(args: argparse.Namespace) -> int:
             "miss_m": _stats([t["miss_m"] for t in tracked]),
             "saturated_runs": sum(t["saturated"] for t in tracked),
         }
+    return summary
+
+
+def _print_summary(out: Console, summary: dict, args: argparse.Namespace) -> None:
+    """The planners' table and, for tracked throws, the LQR tracking line."""
+    n = summary["trials"]
+    tracked = "tracked" in summary
     table = Table(title=f"Throw plans, {n} cups {args.beyond_min_m}-{args.beyond_max_m} m beyond the reach (drag k = {args.drag_k} 1/m)")
     table.add_column("planner")
     table.add_column("plans", justify="right")
@@ -181,6 +193,24 @@ def run(args: argparse.Namespace) -> int:
             f"{t['release_position_error_m']['max'] * 1e3:.2f} mm, velocity error max "
             f"{t['release_velocity_error_m_s']['max'] * 1e3:.1f} mm/s, saturated runs {t['saturated_runs']}"
         )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``vismanip plan-toss``; returns the exit status."""
+    out = Console()
+    err = Console(stderr=True, soft_wrap=True)
+    if not _check_args(args, err):
+        return 2
+    spec = get_robot("openmanipulator-x")
+    arm = PlanarArm.from_spec(spec)
+    rng = np.random.default_rng(args.seed)
+    d, cups = _random_cups(arm, args, rng)
+    model = BallisticModel(drag_k=args.drag_k)
+    cfg = TossConfig(hold_before_s=args.hold_s, hold_after_s=args.hold_s)
+    rows = compare_planners(spec, cups, model, cfg, cup_radius_m=args.cup_radius_m, ball_radius_m=args.ball_radius_m)
+    per_cup = [_cup_item(r, dist, arm, spec, model, args) for r, dist in zip(rows, d)]
+    summary = _summary(per_cup, args.trials, args.drag_k)
+    _print_summary(out, summary, args)
     if args.json:
         Path(args.json).write_text(json.dumps({"summary": summary, "cups": per_cup}, indent=2))
         out.print(f"wrote {args.json}")

@@ -168,6 +168,6 @@ def run(args: argparse.Namespace) -> int:
                        f"{r['cpu_last10_median_ms']:.2f}", f"{r['wall_median_ms']:.2f}")
         out.print(tt)
     if args.json:
-        Path(args.json).write_text(json.dumps({"args": {k: v for k, v in vars(args).items() if k != "func"}, "results": results}, indent=2))
+        Path(args.json).write_text(json.dumps({"args": {k: v for k, v in vars(args).items() if k not in ("func", "_run")}, "results": results}, indent=2))
         out.print(f"wrote {args.json}")
     return 0
