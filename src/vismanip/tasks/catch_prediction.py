@@ -1,4 +1,4 @@
-"""Prediction error against time before arrival, and its physical limit (issue 3).
+"""Prediction error against time before arrival, and its physical limit (lecture 000, monocular catching).
 
 For a finished catching episode of a skill that reports its estimates (``catch-mono``), this
 compares, for each lead time ``dt`` before arrival, the catch point predicted by the estimate
