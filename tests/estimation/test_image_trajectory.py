@@ -77,7 +77,7 @@ def test_projected_parabola_is_recovered_exactly_by_model1():
     assert fit.success, fit.reason
     assert fit.rms_px < 1e-9
     # the fitted conic is the true one (compared in the fit's normalised coordinates)
-    from vismanip.estimation.image_trajectory import _M  # the fit's normalising similarity
+    from vismanip.estimation.image_curve import _M  # the fit's normalising similarity
 
     M = _M(fit.curve.center_px, fit.curve.scale)
     assert _same_conic(M.T @ fit.curve.C @ M, M.T @ true_image_conic(T_wc, p0, v0) @ M) < 1e-9
@@ -97,7 +97,7 @@ def test_model1_exact_for_other_views(eye):
     uv = ball_uv(np.arange(0, 25) / FPS, T_wc, p0, v0)
     fit = fit_model1(uv)
     assert fit.success
-    from vismanip.estimation.image_trajectory import _M
+    from vismanip.estimation.image_curve import _M
 
     M = _M(fit.curve.center_px, fit.curve.scale)
     assert _same_conic(M.T @ fit.curve.C @ M, M.T @ true_image_conic(T_wc, p0, v0) @ M) < 1e-8
