@@ -197,7 +197,7 @@ def test_stereo_targets_take_nearest_points_in_each_image():
 
 def test_bad_shapes_raise():
     TL, TR = cameras()
-    with pytest.raises(ValueError, match=r"uv_head_L: expected a pixel \(2,\)"):
+    with pytest.raises(ValueError, match=r"uv_head_L: expected shape \(2,\), got \(3,\)"):
         stereo_feature_vector([1, 2, 3], [3, 4], [5, 6], [7, 8])
     with pytest.raises(ValueError, match=r"expected J_head_world and J_wrist_world of equal shape \(3, n\)"):
         stereo_feature_jacobian(np.zeros(3), np.zeros((6, 7)), np.zeros(3), np.zeros((6, 7)), TL, CAM, TR, CAM)

@@ -42,6 +42,12 @@ def test_config_errors_name_the_field():
     assert make_skill("catch-stereo", lambda_=7.0).config.lambda_ == 7.0
 
 
+@pytest.mark.parametrize("name", ["catch-stereo", "catch-stereo-true-jacobian"])
+def test_unknown_option_is_named(name):
+    with pytest.raises(ValueError, match=rf"{name}: unknown option 'bogus'; options: .*lambda_"):
+        make_skill(name, bogus=1)
+
+
 def test_missing_extras_are_explained():
     with pytest.raises(ValueError, match=r"extras\['stereo_cameras'\]"):
         make_skill("catch-stereo").reset(_context(extras={}))
@@ -64,7 +70,7 @@ def test_case2_excites_for_one_second_and_returns_to_rest():
     sk.reset(_context())
     cmd = sk.step(ArmState(0.0, Q0.copy(), np.zeros(7)), [])
     assert cmd.q is not None and cmd.qd is not None
-    prof = sk.profile
+    prof = sk.state.profile
     t = np.linspace(0.0, 1.0, 501)
     assert np.max(np.abs(prof.q_at(t) - Q0)) > 0.05  # it moves
     np.testing.assert_allclose(prof.q_at(1.0), Q0, atol=1e-12)

@@ -9,14 +9,7 @@ References
   the camera frame, and the interaction matrix split as ``L_s = [L_sp  L_so]`` (translational
   and rotational columns), which the partitioned control law needs separately.
 - Chaumette & Hutchinson, "Visual servo control, Part I: Basic approaches", IEEE RAM 2006,
-  eq. (11); FACTS.md:
-
-      L = [[-1/Z,    0, x/Z,   x y, -(1 + x^2),  y],
-           [   0, -1/Z, y/Z, 1 + y^2,     -x y, -x]]
-
-  The slide's text extraction prints the (1, 5) entry as ``1 - X^2``; that is a typo of the
-  extraction or the slide: ``-(1 + X^2)`` is the entry that the finite-difference test of
-  this module confirms (a camera rotation about its y axis moves every point in -x).
+  eq. (11) (written out at :func:`point_interaction_split`).
 
 Camera motion: ``sdot = L_s v_c`` for a static point, with ``v_c = (v, omega)`` the velocity of
 the camera frame's origin and its angular velocity, both expressed in the camera frame ``cam``
@@ -68,6 +61,11 @@ def project_normalized(p_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     -------
     xy : (2,) or (N, 2) ``(X/Z, Y/Z)``.
     Z : float or (N,) depth along the optical axis, m.
+
+    Examples
+    --------
+    >>> project_normalized([0.2, -0.1, 2.0])
+    (array([ 0.1 , -0.05]), 2.0)
     """
     p = np.asarray(p_cam, dtype=float)
     single = p.ndim == 1
@@ -87,7 +85,14 @@ def point_interaction_split(xy: np.ndarray, Z: np.ndarray | float) -> tuple[np.n
     Lecture slide 14/54: ``L_s = [L_sp  L_so]``. ``L_sp`` (the columns of the camera's linear
     velocity) depends on the depth; ``L_so`` (angular velocity) depends on ``xy`` only, which is
     why the partitioned law can use the measured ``s`` in ``L_so`` and needs an estimated depth
-    only in ``L_sp``.
+    only in ``L_sp``. Chaumette & Hutchinson 2006, eq. (11)::
+
+        L = [[-1/Z,    0, x/Z,   x y, -(1 + x^2),  y],
+             [   0, -1/Z, y/Z, 1 + y^2,     -x y, -x]]
+
+    The slide's text extraction prints the (1, 5) entry as ``1 - X^2``; that is a typo of the
+    extraction or the slide: ``-(1 + X^2)`` is the entry that the finite-difference test of
+    this module confirms (a camera rotation about its y axis moves every point in -x).
 
     Parameters
     ----------
@@ -98,6 +103,13 @@ def point_interaction_split(xy: np.ndarray, Z: np.ndarray | float) -> tuple[np.n
     -------
     L_sp : (2N, 3), 1/m (maps the camera's linear velocity in ``cam``, m/s, to sdot, 1/s).
     L_so : (2N, 3), dimensionless (maps the camera's angular velocity in ``cam``, rad/s).
+
+    Examples
+    --------
+    >>> L_sp, L_so = point_interaction_split([0.1, -0.05], 2.0)
+    >>> L_so  # no depth in it
+    array([[-0.005 , -1.01  , -0.05  ],
+           [ 1.0025,  0.005 , -0.1   ]])
     """
     xy, Z = _check_xy_Z(xy, Z)
     n = len(xy)
@@ -131,6 +143,14 @@ def point_interaction_matrix(xy: np.ndarray, Z: np.ndarray | float) -> np.ndarra
     -------
     L : (2N, 6) with ``sdot = L v_c`` for static points and the camera twist
         ``v_c = (v, omega)`` in ``cam`` (m/s, rad/s).
+
+    Examples
+    --------
+    A point at ``xy = (0.1, -0.05)``, 2 m ahead (Chaumette & Hutchinson 2006, eq. 11):
+
+    >>> point_interaction_matrix([0.1, -0.05], 2.0)
+    array([[-0.5   ,  0.    ,  0.05  , -0.005 , -1.01  , -0.05  ],
+           [ 0.    , -0.5   , -0.025 ,  1.0025,  0.005 , -0.1   ]])
     """
     L_sp, L_so = point_interaction_split(xy, Z)
     return np.hstack([L_sp, L_so])
@@ -144,6 +164,19 @@ class PointFeature:
     ----------
     xy : (2,) normalised coordinates (dimensionless).
     Z : depth along the optical axis, m (> 0): measured, estimated, or the desired one.
+
+    The feature owns its error ``s - s_star`` (ViSP's sign; the monocular catcher's law uses
+    ``e_s = s_star - s``, i.e. ``-error(s_star)``) and its interaction matrix.
+
+    Examples
+    --------
+    >>> f = PointFeature.from_point([0.2, -0.1, 2.0])
+    >>> f.s, f.Z
+    (array([ 0.1 , -0.05]), 2.0)
+    >>> f.error([0.1, 0.0])
+    array([ 0.  , -0.05])
+    >>> f.interaction().shape
+    (2, 6)
     """
 
     xy: np.ndarray
@@ -169,7 +202,8 @@ class PointFeature:
         return self.xy.copy()
 
     def error(self, s_star: np.ndarray) -> np.ndarray:
-        """``s - s_star`` (2,) (the lecture's tracking law uses ``e_s = s_star - s``; see servo.partitioned)."""
+        """``s - s_star`` (2,) (the lecture's tracking law uses ``e_s = s_star - s``; see
+        :func:`vismanip.servo.partitioned.rotational_law`)."""
         s_star = np.asarray(s_star, dtype=float).reshape(-1)
         if s_star.shape != (2,):
             raise ValueError(f"s_star: expected 2 normalised coordinates, got shape {s_star.shape}")

@@ -1,49 +1,16 @@
 """The stereo image-feature vector of the two-camera catcher and its "true" Jacobian.
 
 Reference: Deguchi, Sakurai, Ushida (papers/002), Sec. II-B-1, eqs. 1-3, and Sec. III, Case 1.
-
-Feature vector (eq. 1)::
-
-    u = [u_hL, v_hL, u_wL, v_wL, u_hR, u_wR]^T
-
-the pixel coordinates of the arm's head (catching cup) and wrist markers in the left image,
-and only the horizontal coordinates of the same two points in the right image: "considering
-the epipolar constraints, we only employ u_hR and u_wR of the right camera image". The
-reasoning: once a point is seen at (u_L, v_L) in the left image, its right image lies on
-the epipolar line ``l_R = F x_L``; if that line is not vertical, u_R fixes the position along
-it and v_R adds nothing. The three kept numbers determine the 3-D point, so the six
-features describe the head and wrist positions, and ``J = du/dtheta`` (6 x 7, eq. 3) has the
-rank of the 3-D map ``theta -> (p_head, p_wrist)``. The paper sets rank J = 6 (eq. 5). That
-needs a head-wrist distance that the joints can change: with both markers on one rigid body,
-or the wrist marker at the Panda's wrist centre (on the axes of joints 5 and 6, with the head
-on axis 7), rank J = 5 everywhere. With the wrist marker on the forearm (link 4) J is rank 6
-but poorly conditioned (sigma_6 / sigma_1 ~ 1e-3 at the poses tested in
-tests/features/test_stereo_points.py): the sixth direction is reached only through the wrist
-joints, so eq. 6's eps matters, and the six targets are in general met only in the
-least-squares sense.
-
-What the lab must give for this to hold (the paper's cameras are "right and left back" and
-it explicitly makes no parallel-stereo arrangement, Sec. III-A):
-- a baseline between the cameras with a clear component along the image u axes (cameras to
-  the left and right, not above each other) and cameras not rolled far about their optical
-  axes, so that right-image epipolar lines through the work space are far from vertical.
-  :func:`retained_coordinates_conditioning` measures this at a point: the singular values
-  of ``d(u_L, v_L, u_R)/dp``; a small one means the kept coordinates no longer locate the
-  point and v_R would have been needed.
-- both cameras see the ball's path, the head and the wrist markers.
-Rectification is not needed: nothing here assumes rows are epipolar lines exactly.
-
-Case 1's "true" Jacobian (Sec. III): from the arm's geometry and the cameras' poses and
-intrinsics, by the chain rule, for a marker point p(theta) in the world:
-
-    d uv / d theta = (d uv / d p_cam) R_cam_world (d p_world / d theta)
-
-with ``d p_world / d theta`` the positional rows of the marker's geometric Jacobian
-(expressed in the world) and ``d uv / d p_cam`` the pinhole projection's Jacobian (including
-lens distortion when the camera model has it).
+The feature vector (eq. 1, :func:`stereo_feature_vector`) holds the pixel coordinates of the
+arm's head (catching cup) and wrist markers in the left image and only their horizontal
+coordinates in the right image; ``J = du/dtheta`` (6 x 7, eq. 3) is what the servo law of
+eq. 6 needs (:func:`stereo_feature_jacobian` gives Case 1's "true" one; Case 2 estimates it,
+:mod:`vismanip.servo.jacobian_estimation`); the targets ``u_d`` are the nearest points of the
+ball's image trajectories (:func:`stereo_targets`).
 
 Frames: ``T_world_cam`` is each camera's optical frame (x right, y down, z forward) in the
-world; points in the world, m; pixels px; Jacobians px/rad.
+world; points in the world, m; pixels px; Jacobians px/rad. Rectification is not needed:
+nothing here assumes rows are epipolar lines exactly.
 """
 
 from __future__ import annotations
@@ -55,6 +22,7 @@ import numpy as np
 from ..camera.pinhole import PinholeCamera
 from ..robot.kinematics import link_frames
 from ..robot.spec import RobotSpec
+from ..types import as_vector
 
 __all__ = [
     "FEATURE_NAMES",
@@ -74,10 +42,8 @@ FEATURE_NAMES = ("u_head_L", "v_head_L", "u_wrist_L", "v_wrist_L", "u_head_R", "
 
 
 def _uv(name: str, x: np.ndarray) -> np.ndarray:
-    x = np.asarray(x, dtype=float).ravel()
-    if x.shape != (2,):
-        raise ValueError(f"{name}: expected a pixel (2,), got shape {x.shape}")
-    return x
+    """A pixel (2,), px; NaN allowed (a lost marker)."""
+    return as_vector(name, x, 2, finite=False)
 
 
 def _T(name: str, T: np.ndarray) -> np.ndarray:
@@ -88,16 +54,30 @@ def _T(name: str, T: np.ndarray) -> np.ndarray:
 
 
 def _p3(name: str, p: np.ndarray) -> np.ndarray:
-    p = np.asarray(p, dtype=float).ravel()
-    if p.shape != (3,):
-        raise ValueError(f"{name}: expected a point (3,), got shape {p.shape}")
-    return p
+    """A point (3,), m (not checked for finiteness: NaN propagates, as a lost point should)."""
+    return as_vector(name, p, 3, finite=False)
 
 
 def stereo_feature_vector(
     uv_head_L: np.ndarray, uv_wrist_L: np.ndarray, uv_head_R: np.ndarray, uv_wrist_R: np.ndarray
 ) -> np.ndarray:
-    """The feature vector u of eq. 1 from the four detected markers.
+    """The feature vector u of eq. 1 from the four detected markers::
+
+        u = [u_hL, v_hL, u_wL, v_wL, u_hR, u_wR]^T
+
+    "considering the epipolar constraints, we only employ u_hR and u_wR of the right camera
+    image". Once a point is seen at (u_L, v_L) in the left image, its right image lies on the
+    epipolar line ``l_R = F x_L``; if that line is not vertical, u_R fixes the position along it
+    and v_R adds nothing. The three kept numbers determine the 3-D point, so the six features
+    describe the head and wrist positions, and J has the rank of the 3-D map
+    ``theta -> (p_head, p_wrist)``. The paper sets rank J = 6 (eq. 5). That needs a head-wrist
+    distance that the joints can change: with both markers on one rigid body, or the wrist
+    marker at the Panda's wrist centre (on the axes of joints 5 and 6, with the head on axis
+    7), rank J = 5 everywhere. With the wrist marker on the forearm (link 4) J is rank 6 but
+    poorly conditioned (sigma_6 / sigma_1 ~ 1e-3 at the poses tested in
+    tests/features/test_stereo_points.py): the sixth direction is reached only through the
+    wrist joints, so eq. 6's eps matters, and the six targets are in general met only in the
+    least-squares sense.
 
     Parameters
     ----------
@@ -107,6 +87,11 @@ def stereo_feature_vector(
     Returns
     -------
     u : (6,) ``[u_hL, v_hL, u_wL, v_wL, u_hR, u_wR]``, px (NaN entries stay NaN: a lost marker).
+
+    Examples
+    --------
+    >>> stereo_feature_vector([320, 240], [300, 260], [330, 241], [310, 262])
+    array([320., 240., 300., 260., 330., 310.])
     """
     hL, wL = _uv("uv_head_L", uv_head_L), _uv("uv_wrist_L", uv_wrist_L)
     hR, wR = _uv("uv_head_R", uv_head_R), _uv("uv_wrist_R", uv_wrist_R)
@@ -137,6 +122,13 @@ def projection_jacobian(camera: PinholeCamera, p_cam: np.ndarray) -> np.ndarray:
     Returns
     -------
     (2, 3) px/m; NaN when Z <= 0.
+
+    Examples
+    --------
+    >>> cam = PinholeCamera(fx=400.0, fy=400.0, cx=320.0, cy=240.0, width=640, height=480)
+    >>> projection_jacobian(cam, [0.1, -0.2, 2.0])
+    array([[200.,   0., -10.],
+           [  0., 200.,  20.]])
     """
     X, Y, Z = _p3("p_cam", p_cam)
     if not Z > 0:
@@ -228,7 +220,13 @@ def project_stereo_features(
 
 
 def _point_uv_jacobian(T_world_cam: np.ndarray, camera: PinholeCamera, p_world: np.ndarray, J_world: np.ndarray) -> np.ndarray:
-    """(2, n): d uv / d theta = (d uv / d p_cam) R_cam_world (d p_world / d theta)."""
+    """(2, n): the chain rule for a marker point p(theta) in the world::
+
+        d uv / d theta = (d uv / d p_cam) R_cam_world (d p_world / d theta)
+
+    with ``d p_world / d theta`` the positional rows of the marker's geometric Jacobian
+    (expressed in the world) and ``d uv / d p_cam`` the pinhole projection's Jacobian
+    (including lens distortion when the camera model has it, :func:`projection_jacobian`)."""
     R_cam_world = T_world_cam[:3, :3].T
     return projection_jacobian(camera, _world_to_cam(T_world_cam, p_world)) @ R_cam_world @ J_world
 
@@ -243,7 +241,8 @@ def stereo_feature_jacobian(
     T_world_camR: np.ndarray,
     camera_R: PinholeCamera,
 ) -> np.ndarray:
-    """The "true" image Jacobian ``J = du/dtheta`` of Case 1 (Sec. III; eq. 3).
+    """The "true" image Jacobian ``J = du/dtheta`` of Case 1 (Sec. III; eq. 3), from the
+    arm's geometry and the cameras' poses and intrinsics by the chain rule (``_point_uv_jacobian``).
 
     Parameters
     ----------
@@ -285,6 +284,15 @@ def retained_coordinates_conditioning(
     nothing) iff the smallest singular value is well above zero; it goes to zero where the
     right-image epipolar line through the point turns vertical (then only v_R would move as
     the point slides along the left camera's ray).
+
+    What the lab must give for eq. 1 to hold (the paper's cameras are "right and left back"
+    and it explicitly makes no parallel-stereo arrangement, Sec. III-A): a baseline between
+    the cameras with a clear component along the image u axes (cameras to the left and right,
+    not above each other) and cameras not rolled far about their optical axes, so that
+    right-image epipolar lines through the work space are far from vertical; both cameras see
+    the ball's path, the head and the wrist markers. This function measures the first at a
+    point: a small singular value means the kept coordinates no longer locate the point and
+    v_R would have been needed.
     """
     p = _p3("p_world", p_world)
     TL, TR = _T("T_world_camL", T_world_camL), _T("T_world_camR", T_world_camR)

@@ -5,25 +5,10 @@ Reference: Deguchi, Sakurai, Ushida (papers/002), Sec. II-C, eqs. 7-9, after Hos
 Sec. III, Case 2: "for 1.0 [sec] before the ball was thrown, the arm was moved randomly".
 
 With the sampling period small enough for J to be constant within it, eq. 3 is digitised as
-
-    Delta_u(k) = J(k) Delta_theta(k)                                                (eq. 7)
-
-and J is estimated by the iterative exponentially weighted least squares
-
-    J^(k) = J^(k-1) + {Delta_u(k) - J^(k-1) Delta_theta(k)} Delta_theta(k)^T W / (rho + Delta_theta(k)^T W Delta_theta(k))   (eq. 8)
-
-    W(k) = (1/rho) { W(k-1) - W(k-1) Delta_theta Delta_theta^T W(k-1) / (rho + Delta_theta^T W(k-1) Delta_theta) }          (eq. 9)
-
-with ``0 < rho <= 1`` (smaller rho: less sensitive to the past).
-
-On the W of eq. 8. The text prints W(k) there, the matrix *after* the update of eq. 9. The
-exponentially weighted least-squares estimate - the minimiser of
-``sum_i rho^(k-i) |Delta_u(i) - J Delta_theta(i)|^2`` plus the prior - is reached with
-``W(k-1)`` in eq. 8 (Hosoda & Asada's form, and standard RLS: the gain
-``W(k-1) dth / (rho + dth^T W(k-1) dth)`` equals ``W(k) dth``). We take that reading by
-default (``gain_form="standard"``; a test checks it against the batch weighted least-squares
-solution) and keep the literal one as ``gain_form="as_printed"``, which only shrinks each
-correction (by the factor ``(rho + s) / (rho + s + s')``) and still converges, more slowly.
+``Delta_u(k) = J(k) Delta_theta(k)`` (eq. 7), and J is estimated from these increments by the
+iterative exponentially weighted least squares of eqs. 8-9 (:func:`rls_step`, with the
+equations; :class:`JacobianRLS` keeps the estimate). :func:`random_excitation` gives the
+random arm motion that excites it before the throw.
 
 Two safeguards the paper does not mention and the field uses (choices of ours, both
 switchable): updates with ``|Delta_theta|`` below ``min_dtheta_norm`` are skipped (no
@@ -115,6 +100,24 @@ def rls_step(
 ) -> tuple[np.ndarray, np.ndarray]:
     """One step of eqs. 8-9 on plain arrays (no checks beyond shapes).
 
+    J is estimated by the iterative exponentially weighted least squares::
+
+        J^(k) = J^(k-1) + {Delta_u(k) - J^(k-1) Delta_theta(k)} Delta_theta(k)^T W / (rho + Delta_theta(k)^T W Delta_theta(k))   (eq. 8)
+
+        W(k) = (1/rho) { W(k-1) - W(k-1) Delta_theta Delta_theta^T W(k-1) / (rho + Delta_theta^T W(k-1) Delta_theta) }          (eq. 9)
+
+    with ``0 < rho <= 1`` (smaller rho: less sensitive to the past).
+
+    On the W of eq. 8. The text prints W(k) there, the matrix *after* the update of eq. 9. The
+    exponentially weighted least-squares estimate - the minimiser of
+    ``sum_i rho^(k-i) |Delta_u(i) - J Delta_theta(i)|^2`` plus the prior - is reached with
+    ``W(k-1)`` in eq. 8 (Hosoda & Asada's form, and standard RLS: the gain
+    ``W(k-1) dth / (rho + dth^T W(k-1) dth)`` equals ``W(k) dth``). We take that reading by
+    default (``gain_form="standard"``; a test checks it against the batch weighted
+    least-squares solution) and keep the literal one as ``gain_form="as_printed"``, which only
+    shrinks each correction (by the factor ``(rho + s) / (rho + s + s')``) and still converges,
+    more slowly.
+
     Parameters
     ----------
     J : (m, n) previous estimate J^(k-1), px/rad.
@@ -128,6 +131,13 @@ def rls_step(
     -------
     J_new : (m, n) J^(k).
     W_new : (n, n) W(k).
+
+    Examples
+    --------
+    >>> J, W = rls_step(np.zeros((1, 2)), np.eye(2), np.array([1.0, 0.0]), np.array([3.0]), rho=1.0)
+    >>> J, W
+    (array([[1.5, 0. ]]), array([[0.5, 0. ],
+           [0. , 1. ]]))
     """
     Wd = W @ dtheta                                   # W(k-1) Delta_theta
     denom_prev = rho + float(dtheta @ Wd)             # rho + Delta_theta^T W(k-1) Delta_theta
@@ -158,6 +168,17 @@ class JacobianRLS:
     Feed it the joint increment and the feature increment over the *same* interval: e.g.
     between two consecutive camera frames, ``Delta_theta = theta(t_k) - theta(t_{k-1})`` at
     the frames' capture times and ``Delta_u = u(k) - u(k-1)``.
+
+    Examples
+    --------
+    Two independent increments of a (1, 2) Jacobian [[1, 2]]; the prior ``W(0) = 1e4 I`` still
+    weighs 1 % against them:
+
+    >>> est = JacobianRLS(1, 2, JacobianRLSConfig(rho=1.0))
+    >>> for dth in ([0.1, 0.0], [0.0, 0.1]):
+    ...     _ = est.update(np.array(dth), np.array([[1.0, 2.0]]) @ np.array(dth))
+    >>> np.round(est.J, 3), est.n_updates
+    (array([[0.99, 1.98]]), 2)
     """
 
     def __init__(self, m: int, n: int, config: JacobianRLSConfig = JacobianRLSConfig(), J0: np.ndarray | None = None):
@@ -392,6 +413,40 @@ def random_excitation(
     """
     if not isinstance(rng, np.random.Generator):
         raise TypeError(f"random_excitation: expected rng to be a numpy.random.Generator, got {type(rng).__name__}")
+    q0, qd_max, qdd_max, jmax, room = _excitation_bounds(q0, qd_max, qdd_max, config, jerk_max, q_min, q_max)
+    check_range("grid_points", grid_points, 101, 10**7)
+    t = np.linspace(0.0, config.duration_s, int(grid_points))
+    coeffs = _random_coefficients(rng, config, q0.size, t)
+    raw = ExcitationProfile(config.duration_s, q0.copy(), coeffs)
+    d0, d1, d2, d3 = raw._derivs(t)
+    margin = 0.98  # for what lies between grid points
+    with np.errstate(divide="ignore"):
+        scale = np.min(
+            np.stack(
+                [
+                    margin * room / np.max(np.abs(d0), axis=0),
+                    margin * config.velocity_fraction * qd_max / np.max(np.abs(d1), axis=0),
+                    margin * config.acceleration_fraction * qdd_max / np.max(np.abs(d2), axis=0),
+                    margin * config.jerk_fraction * jmax / np.max(np.abs(d3), axis=0),
+                ]
+            ),
+            axis=0,
+        )
+    scale = np.where(np.isfinite(scale), scale, 0.0)
+    return ExcitationProfile(config.duration_s, q0.copy(), coeffs * scale[:, None])
+
+
+def _excitation_bounds(
+    q0: np.ndarray,
+    qd_max: np.ndarray,
+    qdd_max: np.ndarray,
+    config: ExcitationConfig,
+    jerk_max: np.ndarray | None,
+    q_min: np.ndarray | None,
+    q_max: np.ndarray | None,
+) -> tuple[np.ndarray, ...]:
+    """The checked start ``q0`` and limits (each (n,)) of :func:`random_excitation`, and the
+    room each joint has to move: ``max_displacement_rad``, less near a position limit."""
     q0 = np.asarray(q0, dtype=float).ravel()
     n = q0.size
     qd_max = np.broadcast_to(np.asarray(qd_max, dtype=float), (n,))
@@ -410,10 +465,13 @@ def random_excitation(
         if np.any(q0 < q_min) or np.any(q0 > q_max):
             raise ValueError(f"random_excitation: q0 {q0.tolist()} is outside [q_min, q_max]")
         room = np.minimum(room, np.minimum(q0 - q_min, q_max - q0))
-    check_range("grid_points", grid_points, 101, 10**7)
+    return q0, qd_max, qdd_max, jmax, room
+
+
+def _random_coefficients(rng: np.random.Generator, config: ExcitationConfig, n: int, t: np.ndarray) -> np.ndarray:
+    """The (n, 2H + 1) coefficients of the random parts r_i before scaling (one draw)."""
     H = config.n_harmonics
     K = 2 * H + 1
-    t = np.linspace(0.0, config.duration_s, int(grid_points))
     if config.orthogonalize and K >= n:
         # Joint velocities orthonormal in L2 over [0, T] (Gram matrix of the n signals = I
         # before the per-joint scaling, diagonal after it): sum_k dtheta dtheta^T of the
@@ -424,26 +482,9 @@ def random_excitation(
         ev, E = np.linalg.eigh(G)
         G_inv_sqrt = (E / np.sqrt(np.maximum(ev, 1e-300))) @ E.T
         Q, _ = np.linalg.qr(rng.standard_normal((K, n)))         # (K, n), orthonormal columns
-        coeffs = Q.T @ G_inv_sqrt
-    else:
-        coeffs = rng.standard_normal((n, K))
-        # Amplitudes fall as 1/h^2 so that every harmonic uses about the same share of the
-        # acceleration budget (the acceleration limit is what binds for a 1 s motion).
-        coeffs[:, 1:] /= np.repeat(np.arange(1, H + 1), 2)[None, :] ** 2
-    raw = ExcitationProfile(config.duration_s, q0.copy(), coeffs)
-    d0, d1, d2, d3 = raw._derivs(t)
-    margin = 0.98
-    with np.errstate(divide="ignore"):
-        scale = np.min(
-            np.stack(
-                [
-                    margin * room / np.max(np.abs(d0), axis=0),
-                    margin * config.velocity_fraction * qd_max / np.max(np.abs(d1), axis=0),
-                    margin * config.acceleration_fraction * qdd_max / np.max(np.abs(d2), axis=0),
-                    margin * config.jerk_fraction * jmax / np.max(np.abs(d3), axis=0),
-                ]
-            ),
-            axis=0,
-        )
-    scale = np.where(np.isfinite(scale), scale, 0.0)
-    return ExcitationProfile(config.duration_s, q0.copy(), coeffs * scale[:, None])
+        return Q.T @ G_inv_sqrt
+    coeffs = rng.standard_normal((n, K))
+    # Amplitudes fall as 1/h^2 so that every harmonic uses about the same share of the
+    # acceleration budget (the acceleration limit is what binds for a 1 s motion).
+    coeffs[:, 1:] /= np.repeat(np.arange(1, H + 1), 2)[None, :] ** 2
+    return coeffs

@@ -1,51 +1,11 @@
 """Linearisation at an equilibrium and LQR torque control of an arm (report 003, III.5).
 
 State, input and output as in III.5.1: ``X = (q, qd)`` (2n,), ``U = tau`` (n,), ``Y = q`` (n,),
-``dX/dt = f(X, U) = (qd, M^-1 (U - C qd - G - F))``. Linearised at an equilibrium
-``X_e = (q_e, 0)``, ``U_e = G(q_e)``::
-
-    dx/dt = A x + B u,  y = C x + D u,   x = X - X_e, u = U - U_e
-
-with ``A = df/dX``, ``B = df/dU`` at (X_e, U_e). At an equilibrium the Jacobians are exact in
-closed form, because every term multiplied by ``qd`` or by ``U - G`` vanishes there::
-
-    A = [[0, I], [-M^-1 dG/dq, -M^-1 B_v]],   B = [[0], [M^-1]],   C = [I 0],   D = 0
-
-(``B_v`` the viscous damping; Coulomb friction is not differentiable at qd = 0 and is left
-out of the linear model). :func:`linearize` also gives A, B of any ``f`` by central
-differences, which the tests use to check :func:`linearize_arm`.
-
-Control law (III.5.2): ``U = -K X + L Y_r``. The report does not say how L is chosen; we
-take the standard static pre-compensator that gives the linear closed loop unit DC gain,
-``L = -(C (A - B K)^-1 B)^-1`` (continuous) or ``L = (C (I - A_d + B_d K)^-1 B_d)^-1``
-(discrete), so a constant reference is tracked with no static error on the linearised model.
-Written about the equilibrium, the law is ``U = U_e - K (X - X_e) + L (Y_r - Y_e)``, i.e. the
-report's form plus the constant ``U_e + K X_e - L Y_e``.
-
-On the nonlinear arm the report notes a small static error and that "a few modifications"
-were needed. :class:`LQRTorqueController` offers the report's law (``mode="report"``) and two
-common modifications, both with the same LQR gain K:
-
-- ``"gravity"``: ``U = G(Y_r) - K (X - X_r)``, gravity compensated at the reference (no static
-  error for a constant reference);
-- ``"inverse_dynamics"``: ``U = ID(Y_r, Yd_r, Ydd_r) - K (X - X_r)``, the reference's own
-  inverse dynamics as feed-forward (for trajectories such as the throw of III.6.2).
-
-A gain from one linearisation is not robust over this arm's workspace: the yaw and wrist
-inertias change several-fold with the pose, and a discrete LQR gain designed at one pose
-(2 ms period, Bryson weights 0.01 rad / 0.5 rad/s / 4.1 N m) gives closed-loop poles of
-modulus up to 6 (unstable) at other poses of a throw. The fourth mode removes the pose
-dependence by exact linearisation (computed torque), still with an LQR gain:
-
-- ``"computed_torque"``: ``U = ID(q, qd, Ydd_r - K_n (X - X_r))``, i.e.
-  ``M(q) (Ydd_r - K_n (X - X_r)) + C qd + G``; the error then obeys the double integrator
-  ``d/dt (e, ed) = [[0, I], [0, 0]] (e, ed) + [[0], [I]] v`` whatever the pose, and ``K_n``
-  is its LQR gain with the same Q and the torque weight mapped to accelerations at the
-  design pose, ``R_n = M(q_e)^T R M(q_e)`` (so the costs agree there).
-
-K comes from :func:`lqr`: ``scipy.linalg.solve_continuous_are`` (``K = R^-1 B^T P``), or,
-with a control period ``dt``, the zero-order-hold discretisation and
-``scipy.linalg.solve_discrete_are`` (``K = (R + B_d^T P B_d)^-1 B_d^T P A_d``).
+``dX/dt = f(X, U) = (qd, M^-1 (U - C qd - G - F))``, linearised at an equilibrium
+``X_e = (q_e, 0)``, ``U_e = G(q_e)`` (:func:`linearize_arm`, in closed form; :func:`linearize`
+by central differences, which the tests use to check it). The control law of III.5.2,
+``U = -K X + L Y_r``, with K from :func:`lqr` and L from :func:`reference_gain`, and the
+modifications the nonlinear arm needs, are in :class:`LQRTorqueController`.
 """
 
 from __future__ import annotations
@@ -152,7 +112,17 @@ def linearize_arm(
     gravity: Sequence[float] = STANDARD_GRAVITY,
     drive: JointAttributes | None = None,
 ) -> LinearModel:
-    """Linear model of the arm about the equilibrium (q_e, qd = 0) (III.5.1, closed form; see module doc).
+    """Linear model of the arm about the equilibrium (q_e, qd = 0) (III.5.1, closed form)::
+
+        dx/dt = A x + B u,  y = C x + D u,   x = X - X_e, u = U - U_e
+
+    with ``A = df/dX``, ``B = df/dU`` at (X_e, U_e). At an equilibrium the Jacobians are exact
+    in closed form, because every term multiplied by ``qd`` or by ``U - G`` vanishes there::
+
+        A = [[0, I], [-M^-1 dG/dq, -M^-1 B_v]],   B = [[0], [M^-1]],   C = [I 0],   D = 0
+
+    (``B_v`` the viscous damping; Coulomb friction is not differentiable at qd = 0 and is left
+    out of the linear model).
 
     Parameters
     ----------
@@ -194,13 +164,25 @@ def lqr(
     """LQR state-feedback gain K and reference gain L (III.5.2).
 
     Minimises ``int x^T Q x + u^T R u dt`` (continuous, ``dt=None``) or the sum of the same
-    over samples of period ``dt`` s with a zero-order hold on u.
+    over samples of period ``dt`` s with a zero-order hold on u: K from
+    ``scipy.linalg.solve_continuous_are`` (``K = R^-1 B^T P``), or, with a control period
+    ``dt``, the zero-order-hold discretisation and ``scipy.linalg.solve_discrete_are``
+    (``K = (R + B_d^T P B_d)^-1 B_d^T P A_d``).
 
     Parameters
     ----------
     A (nx, nx), B (nx, nu) : the (continuous) linear model.
     Q (nx, nx) symmetric >= 0, R (nu, nu) symmetric > 0 : weights.
     C (ny, nx) : output matrix for L (default: the first nu states, i.e. Y = q).
+
+    Examples
+    --------
+    A double integrator with unit weights: ``K = [1, sqrt(3)]``, and L = 1 tracks a constant
+    position without static error:
+
+    >>> d = lqr(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]), np.eye(2), np.eye(1))
+    >>> np.round(d.K, 3), np.round(d.L, 3), d.stable
+    (array([[1.   , 1.732]]), array([[1.]]), True)
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -231,8 +213,10 @@ def lqr(
 def reference_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray, dt: float | None = None) -> np.ndarray:
     """Static reference gain L (ny, nu) giving the closed loop unit DC gain from Y_r to Y.
 
-    Continuous: ``L = -(C (A - B K)^-1 B)^-1``; discrete (period dt, ZOH):
-    ``L = (C (I - A_d + B_d K)^-1 B_d)^-1``.
+    The report does not say how L is chosen; we take the standard static pre-compensator that
+    gives the linear closed loop unit DC gain, so a constant reference is tracked with no
+    static error on the linearised model. Continuous: ``L = -(C (A - B K)^-1 B)^-1``; discrete
+    (period dt, ZOH): ``L = (C (I - A_d + B_d K)^-1 B_d)^-1``.
     """
     if dt is None:
         G0 = -C @ np.linalg.solve(A - B @ K, B)
@@ -247,6 +231,12 @@ def bryson_weights(q_err_rad: Sequence[float], qd_err_rad_s: Sequence[float], ta
 
     Arguments are per joint: acceptable position error (rad), velocity error (rad/s) and
     torque (N m).
+
+    Examples
+    --------
+    >>> Q, R = bryson_weights([0.01], [0.5], [2.0])
+    >>> np.diag(Q), np.diag(R)
+    (array([1.e+04, 4.e+00]), array([0.25]))
     """
     qe = np.asarray(q_err_rad, dtype=float)
     ve = np.asarray(qd_err_rad_s, dtype=float)
@@ -258,7 +248,27 @@ def bryson_weights(q_err_rad: Sequence[float], qd_err_rad_s: Sequence[float], ta
 
 @dataclass(frozen=True)
 class LQRTorqueController:
-    """The LQR torque law of III.5.2 for an arm (a pure function of its inputs; see module doc).
+    """The LQR torque law of III.5.2 for an arm (a pure function of its inputs).
+
+    The report's law is ``U = -K X + L Y_r``; written about the equilibrium it is
+    ``U = U_e - K (X - X_e) + L (Y_r - Y_e)``, i.e. the report's form plus the constant
+    ``U_e + K X_e - L Y_e``. On the nonlinear arm the report notes a small static error and
+    that "a few modifications" were needed. ``mode`` offers the report's law (``"report"``)
+    and common modifications, all with an LQR gain:
+
+    - ``"gravity"``: ``U = G(Y_r) - K (X - X_r)``, gravity compensated at the reference (no
+      static error for a constant reference);
+    - ``"inverse_dynamics"``: ``U = ID(Y_r, Yd_r, Ydd_r) - K (X - X_r)``, the reference's own
+      inverse dynamics as feed-forward (for trajectories such as the throw of III.6.2);
+    - ``"computed_torque"``: ``U = ID(q, qd, Ydd_r - K_n (X - X_r))``, i.e.
+      ``M(q) (Ydd_r - K_n (X - X_r)) + C qd + G``; the error then obeys the double integrator
+      ``d/dt (e, ed) = [[0, I], [0, 0]] (e, ed) + [[0], [I]] v`` whatever the pose, and ``K_n``
+      is its LQR gain with the same Q and the torque weight mapped to accelerations at the
+      design pose, ``R_n = M(q_e)^T R M(q_e)`` (so the costs agree there). A gain from one
+      linearisation is not robust over this arm's workspace: the yaw and wrist inertias change
+      several-fold with the pose, and a discrete LQR gain designed at one pose (2 ms period,
+      Bryson weights 0.01 rad / 0.5 rad/s / 4.1 N m) gives closed-loop poles of modulus up to
+      6 (unstable) at other poses of a throw; exact linearisation removes the pose dependence.
 
     Attributes
     ----------
@@ -266,7 +276,7 @@ class LQRTorqueController:
     model : linearisation the gains were designed on.
     design : K, L.
     mode : "report" (``U = U_e - K (X - X_e) + L (Y_r - Y_e)``), "gravity",
-        "inverse_dynamics" or "computed_torque" (see module doc).
+        "inverse_dynamics" or "computed_torque" (see above).
     gravity : (3,) base-frame gravity, m/s^2.
     drive : armature / friction used by the inverse-dynamics feed-forward.
     clip : clip the torque to the spec's limits.

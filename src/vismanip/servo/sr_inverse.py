@@ -91,6 +91,13 @@ def sr_damping(J: np.ndarray, eps: float = 0.0, k0: float = 0.0, w0: float = 0.0
     Returns
     -------
     k : total damping, px^2/rad^2.
+
+    Examples
+    --------
+    ``w = 0.25`` below ``w0 = 1``: ``0.1 + 1.0 (1 - 0.25)^2``:
+
+    >>> sr_damping(np.diag([0.5, 0.5]), eps=0.1, k0=1.0, w0=1.0)
+    0.6625
     """
     J = _check_J(J)
     check_nonnegative("eps", eps)
@@ -122,6 +129,19 @@ def sr_inverse(J: np.ndarray, damping: float) -> np.ndarray:
     Returns
     -------
     J_star : (n, m), rad/px. Its largest singular value is at most ``1 / (2 sqrt(damping))``.
+
+    Examples
+    --------
+    An exactly singular J: the pseudo-inverse's zero gain along the lost direction with no
+    damping, ``s / (s^2 + eps) = 2 / 5`` along the other one with ``eps = 1``:
+
+    >>> J = np.array([[2.0, 0.0], [0.0, 0.0]])
+    >>> sr_inverse(J, 0.0)
+    array([[0.5, 0. ],
+           [0. , 0. ]])
+    >>> sr_inverse(J, 1.0)
+    array([[0.4, 0. ],
+           [0. , 0. ]])
     """
     J = _check_J(J)
     check_nonnegative("damping", damping)
@@ -158,6 +178,14 @@ def sr_control(
     -------
     theta_dot : (n,) joint velocity command, rad/s; bounded by
         ``lambda |S (u_d - u)| / (2 sqrt(eps + k))`` for any J when the damping is > 0.
+
+    Examples
+    --------
+    The damping slows the well-observed joint little (gain ``s / (s^2 + eps)``, s = 10) and
+    halves the weak one (s = 1 = sqrt(eps)):
+
+    >>> np.round(sr_control(np.diag([10.0, 1.0]), [0.0, 0.0], [1.0, 1.0], SRGains(lambda_=2.0, eps=1.0)), 3)
+    array([0.198, 1.   ])
     """
     J = _check_J(J)
     u = np.asarray(u, dtype=float).ravel()
@@ -192,6 +220,11 @@ def scale_to_velocity_limits(qd: np.ndarray, qd_max: np.ndarray) -> tuple[np.nda
     -------
     qd_scaled : (n,) rad/s.
     scale : the factor applied, in (0, 1].
+
+    Examples
+    --------
+    >>> scale_to_velocity_limits(np.array([2.0, -1.0]), np.array([1.0, 1.0]))
+    (array([ 1. , -0.5]), 0.5)
     """
     qd = np.asarray(qd, dtype=float)
     qd_max = np.asarray(qd_max, dtype=float)

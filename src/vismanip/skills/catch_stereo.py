@@ -5,82 +5,20 @@ Nothing is reconstructed in 3-D. The task is defined in the two image planes (Se
 images of the arm's head must lie on the ball's image trajectories in both images at once,
 and so must the images of its wrist. Per pair of frames (left and right, same capture time):
 
-1. the ball, the head marker and the wrist marker by colour in both images
-   (:func:`~vismanip.vision.color_markers.detect_color_blobs`; Sec. III-A);
-2. the feature vector ``u = [u_hL, v_hL, u_wL, v_wL, u_hR, u_wR]`` (eq. 1,
-   :func:`~vismanip.features.stereo_points.stereo_feature_vector`);
+1. the ball, the head marker and the wrist marker by colour in both images (Sec. III-A);
+2. the feature vector ``u = [u_hL, v_hL, u_wL, v_wL, u_hR, u_wR]`` (eq. 1);
 3. the ball's trajectory in each image, model 2 (eq. 11) first, then model 1 (the conic of
-   eq. 10), weighted least squares by SVD with fading weights
-   (:class:`~vismanip.estimation.image_trajectory.ImageTrajectoryEstimator`; Sec. II-D);
+   eq. 10), weighted least squares with fading weights (Sec. II-D);
 4. the targets ``u_d``: in each image, the nearest points of the estimated curve to the head
-   and to the wrist (Sec. II-D, last paragraph; :func:`~vismanip.features.stereo_points.stereo_targets`);
+   and to the wrist (Sec. II-D, last paragraph);
 5. the Jacobian J = du/dtheta (6 x 7, eq. 3): **Case 1** (``catch-stereo-true-jacobian``) the
-   "true" one from the arm's kinematics and the cameras' true poses and intrinsics, given to
-   this skill explicitly as the paper's reference (``SkillContext.extras``
-   ``"true_cameras_for_case1_reference"`` / ``"true_markers_for_case1_reference"``);
-   **Case 2** (``catch-stereo``) estimated on line by the exponentially weighted recursive
-   least squares of eqs. 8-9 from the frame-to-frame increments ``(Delta_theta, Delta_u)``
-   (eq. 7), after 1.0 s of random arm motion before the throw (Sec. III: "for 1.0 [sec]
-   before the ball was thrown, the arm was moved randomly") and kept updating during the catch.
+   "true" one from the arm's kinematics and the cameras' true poses and intrinsics;
+   **Case 2** (``catch-stereo``) estimated on line (eqs. 7-9) after 1.0 s of random arm motion
+   before the throw (Sec. III), and kept updating during the catch.
 
-Per control cycle the joint velocity of eq. 6,
-
-    theta_dot = lambda J^T (J J^T + eps E_6)^-1 (u_d - u),
-
-is sent as a joint velocity command (:func:`~vismanip.servo.sr_inverse.sr_control`).
-
-Choices of ours where the paper is silent (each switchable in :class:`StereoCatchConfig`):
-
-- *Between frames* (30 Hz images, 500 Hz control, 20 ms image latency) the features are
-  carried forward with the same J and the joint encoders: ``u(t) = u(k) + J (theta(t) -
-  theta(t_k))`` (``predict_features``). This is the first-order model of eq. 3 that the
-  method already relies on; it removes the image delay from the loop so that lambda can be
-  large enough to converge within a flight of 0.8-1.1 s. A marker lost in one frame is
-  carried forward the same way from its last sighting.
-- *Feature weights*: eq. 6 is applied to ``S J`` and ``S (u_d - u)`` with ``S`` = 1 for the
-  head rows and ``wrist_weight`` for the wrist rows. Head and wrist targets cannot in general
-  all be met (rank J = 6 only with a small sixth singular value, and the arm cannot lay its
-  forearm along every steep path); the head is what catches.
-- *Freezing*: once the ball is within ``freeze_distance_px`` of the head in both images, no
-  further ball points enter the trajectory fits and no further marker sightings enter u or
-  the Jacobian estimator (the ball is about to be occluded by, or merge with, the cup and
-  the head marker: the features are carried forward with J from the last frame before);
-  the arm keeps servoing to the nearest points of the last curves, i.e. it holds its place
-  on the path while the ball arrives.
-- *Model switch*: model 1 once ``trajectory.switch_min_frames`` ball images are in and its
-  fit is valid (see :class:`~vismanip.estimation.image_trajectory.TrajectoryFitConfig`).
-- *No servoing on model 2* (``servo_on_model2 = False``): both models are fitted from the
-  first frames, but the arm moves only once both images are on model 1. In this lab the
-  cameras see the throw obliquely, with the ball's depth halving during the flight, and
-  model 2 (a parabola v(u), exact only under weak perspective) extrapolates to the arm's
-  region 30-45 px off the final ball image after 8-12 frames (noise-free: the model error
-  itself), while the arm starts closer than that to the path. Servoing on it sent the arm
-  the wrong way first: Case 1 on throws 0-29 caught 18/30 with it and 23/30 without
-  (lambda = 15, eps = 30; later settings improved both).
-- *After the catch* (the paper stops at the catch; the lab scores the ball at rest in the
-  cup): ``settle_delay_s`` after the freeze both skills stop servoing and turn the cup's
-  axis upright where the cup is (``upright_after_catch``), with a jerk-limited motion to
-  the joint posture found by the arm's inverse kinematics, so that the ball settles at the
-  bottom instead of rolling round the tilted cup. This uses the arm's model (the servoing of
-  Case 2 does not) and happens only once the ball is at the head.
-- *Excitation*: a smooth random motion (:func:`~vismanip.servo.jacobian_estimation.random_excitation`,
-  rest to rest at the ready posture, joint velocities orthogonal over the second).
-
-Measured (``vismanip bench stereo-standard --skill X --trials 100 --seed 0 --workers 2``):
-Case 1 caught 99/100, Case 2 99/100 (one "not at rest" each, the same throw: the ball in
-the cup, still rolling at the end), median catch error 6.9 / 7.5 mm; Case 2's Jacobian
-after the 1 s excitation has a median relative Frobenius error of 9.6 % (p90 12.6 %).
-The arm moves for the last 0.56 s (median) of each flight: model 1 is trusted from the
-12th ball frame on. What limits it: the image trajectories are known late (with 0.1 px
-centroid noise a conic through the first 8-12 frames misses the final ball image by tens
-of pixels; model 2 is 30-45 px off under this perspective), so the arm has about half a
-second; the Jacobian estimate is limited by the marker noise (0.05-0.1 px) over 30
-frames and by J changing along the excitation (7-9 % even without noise, offline).
-
-Camera knowledge: Case 2 uses no camera parameter at all (only pixel coordinates; the rough
-intrinsics the scenario offers under ``"rough_intrinsics"`` are not needed by the method and
-are only recorded). Case 1 uses the true ones, as the paper's Case 1 does. Neither uses
-``Frame.T_world_cam`` (None: the cameras are uncalibrated).
+Per control cycle the joint velocity of eq. 6 (:func:`~vismanip.servo.sr_inverse.sr_control`)
+is sent as a joint velocity command. Where the paper is silent the choices are ours, each
+described beside the code that makes it and switchable in :class:`StereoCatchConfig`.
 """
 
 from __future__ import annotations
@@ -101,10 +39,11 @@ from ..robot.ik import solve_ik
 from ..robot.kinematics import fk
 from ..spatial import inv_T, rotation_between
 from ..features.stereo_points import link_point_jacobian, stereo_feature_jacobian, stereo_feature_vector, stereo_targets
-from ..runtime import ArmState, Frame, JointCommand, SkillContext, StateHistory
-from ..servo.jacobian_estimation import ExcitationConfig, JacobianRLS, JacobianRLSConfig, random_excitation
+from ..runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext, StateHistory
+from ..servo.jacobian_estimation import ExcitationConfig, ExcitationProfile, JacobianRLS, JacobianRLSConfig, random_excitation
 from ..servo.sr_inverse import SRGains, scale_to_velocity_limits, sr_control
 from ..vision.color_markers import BlobConfig, HSVRange, detect_color_blobs
+from .options import apply_options
 
 __all__ = ["StereoCatchConfig", "StereoCatcher", "StereoCatcherTrueJacobian"]
 
@@ -126,16 +65,17 @@ class StereoCatchConfig:
         the hand. Measured on throws 0-39 of stereo-standard (Case 1): eps = 30 caught 26/30
         (the cup turned 11-27 deg away from the ball's path while servoing), eps = 100 39/40,
         eps = 300 (with lambda = 20) 39/40.
-    wrist_weight : weight of the wrist rows (see module doc; 1 = eq. 6 exactly).
+    wrist_weight : weight of the wrist rows (see ``reset``; 1 = eq. 6 exactly).
     velocity_fraction : joint velocities are scaled (direction kept) to at most this fraction
         of the limits.
     min_ball_frames : ball images needed in each camera before the targets are used.
     servo_on_model2 : servo to model-2 targets before the switch (the paper: "we employ the
         model 2 first"); False (default) fits model 2 first but holds the ready posture until
-        both images are on model 1 (see module doc).
+        both images are on model 1 (see ``_ready_curves``).
     freeze_distance_px : ball-to-head image distance (both images) below which the ball is
         no longer fitted, px.
-    predict_features : carry the features forward between frames with J (see module doc).
+    predict_features : carry the features forward between frames with J (see
+        ``_features_now``).
     excitation_s : length of the random motion before the throw (Case 2), s.
     excitation : the random motion's settings (its duration is ``excitation_s``).
     rls : the estimator of eqs. 8-9.
@@ -146,7 +86,7 @@ class StereoCatchConfig:
     min_blob_area_px : smallest accepted blob, px^2 (the ball at 5 m is about 6 px^2).
     upright_after_catch : once the ball has reached the head (``settle_delay_s`` after the
         freeze), stop servoing and turn the cup upright where it is with a jerk-limited
-        motion at ``upright_speed_fraction`` of the limits (see module doc).
+        motion at ``upright_speed_fraction`` of the limits (see ``_settle``).
     report_history : put the per-frame history (features, targets, curves, J) in the report
         (for plots; large).
     """
@@ -204,12 +144,58 @@ class _Pair:
     uv: dict[str, np.ndarray]  # "<feature>_<L|R>" -> (2,) px (NaN when not found)
 
 
+@dataclass
+class _StereoState:
+    """What changes during an episode of a stereo catcher, made new in one place
+    (:meth:`_StereoCatcherBase.reset`)."""
+
+    # the latest sighting of each entry of u (6,) px and the joints (6, n) rad at that time
+    u_ref: np.ndarray
+    theta_ref: np.ndarray
+    # the right-image v of the head and of the wrist, px (eq. 1 drops it; the targets use it)
+    v_R: dict[str, float] = field(default_factory=lambda: {"head": math.nan, "wrist": math.nan})
+    estimates: dict[str, TrajectoryEstimate | None] = field(default_factory=lambda: {"L": None, "R": None})
+    pending: dict[int, dict[str, Frame]] = field(default_factory=dict)  # half pairs by frame index
+    prev_pair: _Pair | None = None
+    u_d: np.ndarray | None = None
+    J: np.ndarray | None = None
+    J_after_excitation: dict[str, Any] | None = None
+    frozen: bool = False
+    started: bool = False
+    t0: float = 0.0
+    q0: np.ndarray | None = None
+    profile: ExcitationProfile | None = None  # Case 2's excitation motion
+    settle: OnlineTrajectory | None = None  # the upright motion after the catch
+    q_upright: np.ndarray | None = None
+    # counters and timings for the report
+    pairs: int = 0
+    found: dict[str, int] = field(default_factory=lambda: {f"{k}_{s}": 0 for k in _FEATURES for s in "LR"})
+    t_first_ball: float | None = None
+    t_servo: float | None = None
+    t_freeze: float | None = None
+    t_settle: float | None = None
+    t_switch: dict[str, float | None] = field(default_factory=lambda: {"L": None, "R": None})
+    frame_ms: list[float] = field(default_factory=list)
+    log: list[dict[str, Any]] = field(default_factory=list)
+    curves_log: list[dict[str, Any]] = field(default_factory=list)
+
+    @classmethod
+    def fresh(cls, n: int) -> _StereoState:
+        return cls(u_ref=np.full(6, np.nan), theta_ref=np.full((6, n), np.nan))
+
+
 def _rgb255(rgba: Sequence[float]) -> tuple[int, int, int]:
     return tuple(int(round(255 * float(c))) for c in rgba[:3])  # type: ignore[return-value]
 
 
 class _StereoCatcherBase:
-    """The common skill; subclasses choose where J comes from."""
+    """The common skill; subclasses choose where J comes from.
+
+    Camera knowledge: Case 2 uses no camera parameter at all (only pixel coordinates; the
+    rough intrinsics the scenario offers under ``"rough_intrinsics"`` are not needed by the
+    method and are only recorded). Case 1 uses the true ones, as the paper's Case 1 does.
+    Neither uses ``Frame.T_world_cam`` (None: the cameras are uncalibrated).
+    """
 
     name: ClassVar[str] = ""
     uses_truth: ClassVar[bool] = False
@@ -217,10 +203,7 @@ class _StereoCatcherBase:
     case: ClassVar[int] = 0
 
     def __init__(self, config: StereoCatchConfig | None = None, **overrides: Any) -> None:
-        cfg = config or StereoCatchConfig()
-        if overrides:
-            cfg = replace(cfg, **overrides)
-        self.config = cfg
+        self.config = apply_options(self.name, config or StereoCatchConfig(), overrides)
 
     # ------------------------------------------------------------------ setup
     def reset(self, context: SkillContext) -> None:
@@ -247,36 +230,14 @@ class _StereoCatcherBase:
         self.n = self.spec.n
         self.qd_limit = self.spec.qd_max * c.velocity_fraction
         self.gains = SRGains(lambda_=c.lambda_, eps=c.eps)
+        # feature weights: eq. 6 is applied to S J and S (u_d - u) with S = 1 for the head rows
+        # and wrist_weight for the wrist rows (ours). Head and wrist targets cannot in general all
+        # be met (rank J = 6 only with a small sixth singular value, and the arm cannot lay its
+        # forearm along every steep path); the head is what catches.
         self.weights = np.array([1.0, 1.0, c.wrist_weight, c.wrist_weight, 1.0, c.wrist_weight])
         self.history = StateHistory(maxlen=4000)
         self.traj = {"L": ImageTrajectoryEstimator(c.trajectory), "R": ImageTrajectoryEstimator(c.trajectory)}
-        self.estimates: dict[str, TrajectoryEstimate | None] = {"L": None, "R": None}
-        self.pending: dict[int, dict[str, Frame]] = {}
-        self.prev_pair: _Pair | None = None
-        self.u_ref = np.full(6, np.nan)
-        self.theta_ref = np.full((6, self.n), np.nan)
-        self.v_R = {"head": math.nan, "wrist": math.nan}
-        self.u_d: np.ndarray | None = None
-        self.frozen = False
-        self.started = False
-        self.t0 = 0.0
-        self.q0: np.ndarray | None = None
-        self.profile = None
-        self.J: np.ndarray | None = None
-        self.J_after_excitation: dict[str, Any] | None = None
-        # counters and timings for the report
-        self.pairs = 0
-        self.found = {f"{k}_{s}": 0 for k in _FEATURES for s in "LR"}
-        self.t_first_ball: float | None = None
-        self.t_servo: float | None = None
-        self.t_freeze: float | None = None
-        self.t_switch: dict[str, float | None] = {"L": None, "R": None}
-        self.frame_ms: list[float] = []
-        self.settle: OnlineTrajectory | None = None
-        self.q_upright: np.ndarray | None = None
-        self.t_settle: float | None = None
-        self.log: list[dict[str, Any]] = []
-        self.curves_log: list[dict[str, Any]] = []
+        self.state = _StereoState.fresh(self.n)
         self._setup_jacobian()
 
     def _setup_jacobian(self) -> None:  # pragma: no cover - overridden
@@ -292,15 +253,16 @@ class _StereoCatcherBase:
     def _on_frame(self, f: Frame) -> None:
         if f.camera_name not in (self.cam_L, self.cam_R):
             return
+        pending = self.state.pending
         side = "L" if f.camera_name == self.cam_L else "R"
-        slot = self.pending.setdefault(f.index, {})
+        slot = pending.setdefault(f.index, {})
         slot[side] = f
         if len(slot) == 2:
-            del self.pending[f.index]
+            del pending[f.index]
             self._on_pair(f.index, slot["L"], slot["R"])
         # drop stale half pairs (a frame whose partner never came)
-        for k in [k for k in self.pending if k < f.index - 3]:
-            del self.pending[k]
+        for k in [k for k in pending if k < f.index - 3]:
+            del pending[k]
 
     def _detect(self, f: Frame, side: str) -> dict[str, np.ndarray]:
         if f.rgb is None:
@@ -310,79 +272,111 @@ class _StereoCatcherBase:
         for k in _FEATURES:
             out[f"{k}_{side}"] = det[k].uv if det[k].found else np.full(2, np.nan)
             if det[k].found:
-                self.found[f"{k}_{side}"] += 1
+                self.state.found[f"{k}_{side}"] += 1
         return out
 
     def _on_pair(self, index: int, fL: Frame, fR: Frame) -> None:
         t_wall = time.perf_counter()
-        c = self.config
+        st, c = self.state, self.config
         t = fL.t_capture_s
         uv = {**self._detect(fL, "L"), **self._detect(fR, "R")}
         theta = self.history.q_at(t)
         u = stereo_feature_vector(uv["head_L"], uv["wrist_L"], uv["head_R"], uv["wrist_R"])  # eq. 1
-        pair = _Pair(index, t, theta, u, uv)
-        self.pairs += 1
+        pair = _Pair(index=index, t_s=t, theta=theta, u=u, uv=uv)
+        st.pairs += 1
         # Jacobian (Case 1: truth at this pose; Case 2: eqs. 8-9 on the increments, eq. 7)
-        self.J = self._jacobian_at(theta, pair)
-        if self.J_after_excitation is None and self._excites() and t >= self.t0 + c.excitation_s - 1e-9 and self.J is not None:
-            self.J_after_excitation = {"J": self.J.tolist(), "q": theta.tolist(), "t_s": t}
-        # markers: keep the latest sighting of each feature (with the joints at that time);
-        # after the freeze the ball overlaps the markers, so they are carried forward instead
-        ok = np.isfinite(u) & (not self.frozen)
-        self.u_ref[ok] = u[ok]
-        self.theta_ref[ok] = theta
-        for k in ("head", "wrist"):
-            if np.all(np.isfinite(uv[f"{k}_R"])):
-                self.v_R[k] = float(uv[f"{k}_R"][1])
+        st.J = self._jacobian_at(theta, pair)
+        if st.J_after_excitation is None and self._excites() and t >= st.t0 + c.excitation_s - 1e-9 and st.J is not None:
+            st.J_after_excitation = {"J": st.J.tolist(), "q": theta.tolist(), "t_s": t}
+        self._update_markers(u, uv, theta)
         # the ball's image trajectories (Sec. II-D)
         ball_L, ball_R = uv["ball_L"], uv["ball_R"]
         seen = np.all(np.isfinite(ball_L)) and np.all(np.isfinite(ball_R))
-        if seen and self.t_first_ball is None:
-            self.t_first_ball = t
-        if not self.frozen and seen and c.freeze_distance_px > 0:
-            u_now = self._features_now(theta)
-            dL = np.linalg.norm(ball_L - u_now[0:2])
-            dR = abs(ball_R[0] - u_now[4]) if not np.isfinite(self.v_R["head"]) else np.hypot(ball_R[0] - u_now[4], ball_R[1] - self.v_R["head"])
-            if dL < c.freeze_distance_px and dR < c.freeze_distance_px:
-                self.frozen = True
-                self.t_freeze = t
-        if not self.frozen:
-            changed = False
-            for side, b in (("L", ball_L), ("R", ball_R)):
-                if self.traj[side].add(b, t):
-                    changed = True
-            if changed or self.estimates["L"] is None:
-                for side in ("L", "R"):
-                    est = self.traj[side].estimate()
-                    self.estimates[side] = est
-                    if est.switched and self.t_switch[side] is None:
-                        self.t_switch[side] = t
-                    if c.report_history and est.success:
-                        cv = est.curve
-                        self.curves_log.append(
-                            {"t_s": t, "side": side, "model": est.model, "coeffs": cv.coeffs.tolist(), "n": est.n_observations,
-                             "m1": None if est.fit_model1 is None or not est.fit_model1.success else est.fit_model1.curve.coeffs.tolist(),
-                             "m2": None if est.fit_model2 is None or not est.fit_model2.success else est.fit_model2.curve.coeffs.tolist()}
-                        )
+        if seen and st.t_first_ball is None:
+            st.t_first_ball = t
+        if not st.frozen and seen and c.freeze_distance_px > 0:
+            self._check_freeze(t, theta, ball_L, ball_R)
+        if not st.frozen:
+            self._update_trajectories(t, ball_L, ball_R)
         # targets: nearest points of the curves (Sec. II-D)
-        self.u_d = self._targets(theta)
-        if self.u_d is not None and self.t_servo is None:
-            self.t_servo = t
+        st.u_d = self._targets(theta)
+        if st.u_d is not None and st.t_servo is None:
+            st.t_servo = t
         if c.report_history:
-            self.log.append(
-                {"t_s": t, "theta": theta.tolist(), "u": u.tolist(), "u_d": None if self.u_d is None else self.u_d.tolist(),
+            st.log.append(
+                {"t_s": t, "theta": theta.tolist(), "u": u.tolist(), "u_d": None if st.u_d is None else st.u_d.tolist(),
                  "ball_L": ball_L.tolist(), "ball_R": ball_R.tolist(), "head_R": uv["head_R"].tolist(), "wrist_R": uv["wrist_R"].tolist(),
-                 "model_L": self.estimates["L"].model if self.estimates["L"] else 0,
-                 "model_R": self.estimates["R"].model if self.estimates["R"] else 0,
-                 "frozen": self.frozen, "J": None if self.J is None else self.J.tolist()}
+                 "model_L": st.estimates["L"].model if st.estimates["L"] else 0,
+                 "model_R": st.estimates["R"].model if st.estimates["R"] else 0,
+                 "frozen": st.frozen, "J": None if st.J is None else st.J.tolist()}
             )
-        self.prev_pair = pair
-        self.frame_ms.append(1e3 * (time.perf_counter() - t_wall))
+        st.prev_pair = pair
+        st.frame_ms.append(1e3 * (time.perf_counter() - t_wall))
+
+    def _update_markers(self, u: np.ndarray, uv: dict[str, np.ndarray], theta: np.ndarray) -> None:
+        """Keep the latest sighting of each feature (with the joints at that time); after the
+        freeze the ball overlaps the markers, so they are carried forward instead."""
+        st = self.state
+        ok = np.isfinite(u) & (not st.frozen)
+        st.u_ref[ok] = u[ok]
+        st.theta_ref[ok] = theta
+        for k in ("head", "wrist"):
+            if np.all(np.isfinite(uv[f"{k}_R"])):
+                st.v_R[k] = float(uv[f"{k}_R"][1])
+
+    def _check_freeze(self, t: float, theta: np.ndarray, ball_L: np.ndarray, ball_R: np.ndarray) -> None:
+        """Freezing (ours): once the ball is within ``freeze_distance_px`` of the head in both
+        images, no further ball points enter the trajectory fits and no further marker
+        sightings enter u or the Jacobian estimator (the ball is about to be occluded by, or
+        merge with, the cup and the head marker: the features are carried forward with J from
+        the last frame before); the arm keeps servoing to the nearest points of the last
+        curves, i.e. it holds its place on the path while the ball arrives."""
+        st, c = self.state, self.config
+        u_now = self._features_now(theta)
+        dL = np.linalg.norm(ball_L - u_now[0:2])
+        dR = abs(ball_R[0] - u_now[4]) if not np.isfinite(st.v_R["head"]) else np.hypot(ball_R[0] - u_now[4], ball_R[1] - st.v_R["head"])
+        if dL < c.freeze_distance_px and dR < c.freeze_distance_px:
+            st.frozen = True
+            st.t_freeze = t
+
+    def _update_trajectories(self, t: float, ball_L: np.ndarray, ball_R: np.ndarray) -> None:
+        """Add the ball's images to the two trajectory fits and re-estimate when one changed."""
+        st, c = self.state, self.config
+        changed = False
+        for side, b in (("L", ball_L), ("R", ball_R)):
+            if self.traj[side].add(b, t):
+                changed = True
+        if not (changed or st.estimates["L"] is None):
+            return
+        for side in ("L", "R"):
+            est = self.traj[side].estimate()
+            st.estimates[side] = est
+            if est.switched and st.t_switch[side] is None:
+                st.t_switch[side] = t
+            if c.report_history and est.success:
+                cv = est.curve
+                st.curves_log.append(
+                    {"t_s": t, "side": side, "model": est.model, "coeffs": cv.coeffs.tolist(), "n": est.n_observations,
+                     "m1": None if est.fit_model1 is None or not est.fit_model1.success else est.fit_model1.curve.coeffs.tolist(),
+                     "m2": None if est.fit_model2 is None or not est.fit_model2.success else est.fit_model2.curve.coeffs.tolist()}
+                )
 
     def _ready_curves(self) -> bool:
+        """Both image trajectories usable for servoing.
+
+        Model switch (ours): model 1 once ``trajectory.switch_min_frames`` ball images are in
+        and its fit is valid. No servoing on model 2 (``servo_on_model2 = False``): both models
+        are fitted from the first frames, but the arm moves only once both images are on model
+        1. In this lab the cameras see the throw obliquely, with the ball's depth halving during
+        the flight, and model 2 (a parabola v(u), exact only under weak perspective)
+        extrapolates to the arm's region 30-45 px off the final ball image after 8-12 frames
+        (noise-free: the model error itself), while the arm starts closer than that to the
+        path. Servoing on it sent the arm the wrong way first: Case 1 on throws 0-29 caught
+        18/30 with it and 23/30 without (lambda = 15, eps = 30; later settings improved both).
+        """
         c = self.config
         for side in ("L", "R"):
-            est = self.estimates[side]
+            est = self.state.estimates[side]
             if est is None or not est.success or est.n_observations < c.min_ball_frames:
                 return False
             if not c.servo_on_model2 and est.model != 1:
@@ -390,47 +384,58 @@ class _StereoCatcherBase:
         return True
 
     def _features_now(self, theta: np.ndarray) -> np.ndarray:
-        """u (6,) now: the last sighting of each feature, carried forward with J (eq. 3)."""
-        u = self.u_ref.copy()
-        if self.config.predict_features and self.J is not None:
-            d = theta[None, :] - self.theta_ref
-            corr = np.einsum("ij,ij->i", self.J, np.nan_to_num(d))
+        """u (6,) now: the last sighting of each feature, carried forward with J (eq. 3).
+
+        Between frames (30 Hz images, 500 Hz control, 20 ms image latency) the features are
+        carried forward with the same J and the joint encoders, ``u(t) = u(k) + J (theta(t) -
+        theta(t_k))`` (ours, ``predict_features``): the first-order model of eq. 3 that the
+        method already relies on. It removes the image delay from the loop so that lambda can
+        be large enough to converge within a flight of 0.8-1.1 s. A marker lost in one frame is
+        carried forward the same way from its last sighting.
+        """
+        st = self.state
+        u = st.u_ref.copy()
+        if self.config.predict_features and st.J is not None:
+            d = theta[None, :] - st.theta_ref
+            corr = np.einsum("ij,ij->i", st.J, np.nan_to_num(d))
             u = u + np.where(np.all(np.isfinite(d), axis=1), corr, 0.0)
         return u
 
     def _targets(self, theta: np.ndarray) -> np.ndarray | None:
         if not self._ready_curves():
             return None
+        st = self.state
         u = self._features_now(theta)
-        if not np.all(np.isfinite(u)) or not (np.isfinite(self.v_R["head"]) and np.isfinite(self.v_R["wrist"])):
+        if not np.all(np.isfinite(u)) or not (np.isfinite(st.v_R["head"]) and np.isfinite(st.v_R["wrist"])):
             return None
-        cL, cR = self.estimates["L"].curve, self.estimates["R"].curve
-        u_d = stereo_targets(cL, cR, u, self.v_R["head"], self.v_R["wrist"])
+        cL, cR = st.estimates["L"].curve, st.estimates["R"].curve
+        u_d = stereo_targets(cL, cR, u, st.v_R["head"], st.v_R["wrist"])
         return u_d if np.all(np.isfinite(u_d)) else None
 
     # ------------------------------------------------------------------ control
     def step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
+        st = self.state
         self.history.append(state)
-        if not self.started:
-            self.started = True
-            self.t0 = state.t_s
-            self.q0 = np.asarray(state.q, dtype=float).copy()
+        if not st.started:
+            st.started = True
+            st.t0 = state.t_s
+            st.q0 = np.asarray(state.q, dtype=float).copy()
             self._start_excitation()
         for f in frames:
             self._on_frame(f)
         t = state.t_s
         c = self.config
-        if self.profile is not None and t - self.t0 < c.excitation_s:
-            tau = t - self.t0 + self.ctx.control_period_s
-            return JointCommand(q=self.profile.q_at(tau), qd=self.profile.qd_at(tau))
-        if c.upright_after_catch and self.t_freeze is not None and t >= self.t_freeze + c.settle_delay_s:
+        if st.profile is not None and t - st.t0 < c.excitation_s:
+            tau = t - st.t0 + self.ctx.control_period_s
+            return JointCommand(q=st.profile.q_at(tau), qd=st.profile.qd_at(tau))
+        if c.upright_after_catch and st.t_freeze is not None and t >= st.t_freeze + c.settle_delay_s:
             return self._settle(state)
-        if self.u_d is None or self.J is None:
-            return JointCommand(q=self.q0.copy(), qd=np.zeros(self.n))
+        if st.u_d is None or st.J is None:
+            return JointCommand(q=st.q0.copy(), qd=np.zeros(self.n))
         u = self._features_now(np.asarray(state.q, dtype=float))
         if not np.all(np.isfinite(u)):
-            return JointCommand(q=self.q0.copy(), qd=np.zeros(self.n))
-        qd = sr_control(self.J, u, self.u_d, self.gains, self.weights)  # eq. 6
+            return JointCommand(q=st.q0.copy(), qd=np.zeros(self.n))
+        qd = sr_control(st.J, u, st.u_d, self.gains, self.weights)  # eq. 6
         qd, _ = scale_to_velocity_limits(qd, self.qd_limit)
         return JointCommand(qd=qd)
 
@@ -438,13 +443,19 @@ class _StereoCatcherBase:
         pass
 
     def _settle(self, state: ArmState) -> JointCommand:
-        """After the catch: turn the cup upright where it is (see module doc)."""
-        if self.settle is None:
-            self.t_settle = state.t_s
+        """After the catch (ours: the paper stops at the catch; the lab scores the ball at rest
+        in the cup): ``settle_delay_s`` after the freeze both skills stop servoing and turn the
+        cup's axis upright where the cup is, with a jerk-limited motion to the joint posture
+        found by the arm's inverse kinematics, so that the ball settles at the bottom instead
+        of rolling round the tilted cup. This uses the arm's model (the servoing of Case 2 does
+        not) and happens only once the ball is at the head."""
+        st = self.state
+        if st.settle is None:
+            st.t_settle = state.t_s
             q = np.asarray(state.q, dtype=float)
-            self.settle = OnlineTrajectory(self.n, self.ctx.control_period_s, OTGLimits.from_spec(self.spec, self.config.upright_speed_fraction))
-            self.settle.reset(q, np.asarray(state.qd, dtype=float))
-            self.q_upright = q.copy()
+            st.settle = OnlineTrajectory(self.n, self.ctx.control_period_s, OTGLimits.from_spec(self.spec, self.config.upright_speed_fraction))
+            st.settle.reset(q, np.asarray(state.qd, dtype=float))
+            st.q_upright = q.copy()
             tool = self.ctx.tool
             if tool is not None:
                 up = inv_T(self.ctx.T_world_base)[:3, :3] @ -np.asarray(self.ctx.gravity, dtype=float)
@@ -454,42 +465,45 @@ class _StereoCatcherBase:
                 R_target = rotation_between(T[:3, 2], up) @ T[:3, :3]
                 ik = solve_ik(self.spec, T[:3, 3], q, R_target=R_target, T_ee_tool=tool.T_ee_tool, q_preferred=q)
                 if ik.success:
-                    self.q_upright = ik.q
-        self.settle.step(self.q_upright, np.zeros(self.n))
-        return JointCommand(q=self.settle.q.copy(), qd=self.settle.qd.copy())
+                    st.q_upright = ik.q
+        st.settle.step(st.q_upright, np.zeros(self.n))
+        return JointCommand(q=st.settle.q.copy(), qd=st.settle.qd.copy())
 
     # ------------------------------------------------------------------ report
     def report(self) -> dict[str, Any]:
+        st = self.state
         out: dict[str, Any] = {
             "case": self.case,
-            "pairs": self.pairs,
-            "detections": dict(self.found),
-            "t_first_ball_s": self.t_first_ball,
-            "t_servo_s": self.t_servo,
-            "t_freeze_s": self.t_freeze,
-            "t_settle_s": self.t_settle,
-            "t_switch_model1_s": dict(self.t_switch),
+            "pairs": st.pairs,
+            "detections": dict(st.found),
+            "t_first_ball_s": st.t_first_ball,
+            "t_servo_s": st.t_servo,
+            "t_freeze_s": st.t_freeze,
+            "t_settle_s": st.t_settle,
+            "t_switch_model1_s": dict(st.t_switch),
             "ball_frames": {s: self.traj[s].n_observations for s in ("L", "R")},
-            "frame_compute_ms_median": float(np.median(self.frame_ms)) if self.frame_ms else None,
+            "frame_compute_ms_median": float(np.median(st.frame_ms)) if st.frame_ms else None,
         }
         jac: dict[str, Any] = {"source": "true" if self.case == 1 else "rls"}
-        if self.J_after_excitation is not None:
-            jac["after_excitation"] = self.J_after_excitation
-        out["jacobian"] = jac
+        if st.J_after_excitation is not None:
+            jac["after_excitation"] = st.J_after_excitation
+        out[ReportKey.JACOBIAN] = jac
         if self.config.report_history:
-            out["history"] = self.log
-            out["curves"] = self.curves_log
-        if self.t_first_ball is None:
-            out["failure_reason"] = "lost"
+            out[ReportKey.HISTORY] = st.log
+            out["curves"] = st.curves_log
+        if st.t_first_ball is None:
+            out[ReportKey.FAILURE_REASON] = "lost"
             out["detail"] = "the ball was never seen in both images"
-        elif self.t_servo is None:
-            out["failure_reason"] = "no estimate"
+        elif st.t_servo is None:
+            out[ReportKey.FAILURE_REASON] = "no estimate"
             out["detail"] = "no image trajectory (or marker) was available in both images"
         return out
 
 
 class StereoCatcherTrueJacobian(_StereoCatcherBase):
-    """Skill ``catch-stereo-true-jacobian``: the paper's Case 1 (J from the true geometry)."""
+    """Skill ``catch-stereo-true-jacobian``: the paper's Case 1 (J from the true geometry),
+    given to this skill explicitly as the paper's reference (``SkillContext.extras``
+    ``"true_cameras_for_case1_reference"`` / ``"true_markers_for_case1_reference"``)."""
 
     name: ClassVar[str] = "catch-stereo-true-jacobian"
     case: ClassVar[int] = 1
@@ -523,7 +537,19 @@ class StereoCatcherTrueJacobian(_StereoCatcherBase):
 
 
 class StereoCatcher(_StereoCatcherBase):
-    """Skill ``catch-stereo``: the paper's Case 2 (J estimated on line, eqs. 7-9)."""
+    """Skill ``catch-stereo``: the paper's Case 2 (J estimated on line, eqs. 7-9).
+
+    Measured (``vismanip bench stereo-standard --skill X --trials 100 --seed 0 --workers 2``):
+    Case 1 caught 99/100, Case 2 99/100 (one "not at rest" each, the same throw: the ball in
+    the cup, still rolling at the end), median catch error 6.9 / 7.5 mm; Case 2's Jacobian
+    after the 1 s excitation has a median relative Frobenius error of 9.6 % (p90 12.6 %).
+    The arm moves for the last 0.56 s (median) of each flight: model 1 is trusted from the
+    12th ball frame on. What limits it: the image trajectories are known late (with 0.1 px
+    centroid noise a conic through the first 8-12 frames misses the final ball image by tens
+    of pixels; model 2 is 30-45 px off under this perspective), so the arm has about half a
+    second; the Jacobian estimate is limited by the marker noise (0.05-0.1 px) over 30
+    frames and by J changing along the excitation (7-9 % even without noise, offline).
+    """
 
     name: ClassVar[str] = "catch-stereo"
     case: ClassVar[int] = 2
@@ -535,19 +561,22 @@ class StereoCatcher(_StereoCatcherBase):
         return self.config.excitation_s > 0
 
     def _start_excitation(self) -> None:
+        """Excitation (Sec. III: "for 1.0 [sec] before the ball was thrown, the arm was moved
+        randomly"): a smooth random motion, rest to rest at the ready posture, joint velocities
+        orthogonal over the second (:func:`~vismanip.servo.jacobian_estimation.random_excitation`)."""
         c = self.config
         if c.excitation_s <= 0:
             return
         spec = self.spec
-        self.profile = random_excitation(
-            self.ctx.rng, self.q0, spec.qd_max, spec.qdd_max, replace(c.excitation, duration_s=c.excitation_s),
+        self.state.profile = random_excitation(
+            self.ctx.rng, self.state.q0, spec.qd_max, spec.qdd_max, replace(c.excitation, duration_s=c.excitation_s),
             jerk_max=spec.jerk_max, q_min=spec.q_min + 0.05, q_max=spec.q_max - 0.05,
         )
 
     def _jacobian_at(self, theta: np.ndarray, pair: _Pair) -> np.ndarray | None:
-        prev = self.prev_pair
-        c = self.config
-        in_excitation = pair.t_s <= self.t0 + c.excitation_s + 1e-9
-        if prev is not None and not self.frozen and (in_excitation or c.update_during_catch):
+        st, c = self.state, self.config
+        prev = st.prev_pair
+        in_excitation = pair.t_s <= st.t0 + c.excitation_s + 1e-9
+        if prev is not None and not st.frozen and (in_excitation or c.update_during_catch):
             self.rls.update(pair.theta - prev.theta, pair.u - prev.u)  # eqs. 7-9
         return self.rls.J if self.rls.n_updates > 0 else None

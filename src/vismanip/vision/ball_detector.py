@@ -324,8 +324,9 @@ def _nan2() -> np.ndarray:
 
 def _not_found(reason: str, t_s: float, window, search: str, uv_m=None, area: float = 0.0, cut: bool = False) -> BallDetection:
     return BallDetection(
-        False, reason, float(t_s), _nan2(), _nan2(), math.nan, math.nan, math.nan, 0.0,
-        tuple(int(x) for x in window), search, _nan2() if uv_m is None else uv_m, float(area), cut_by_border=cut,
+        found=False, reason=reason, t_s=float(t_s), uv=_nan2(), xy=_nan2(), radius_px=math.nan,
+        angular_radius_rad=math.nan, distance_m=math.nan, confidence=0.0, window=tuple(int(x) for x in window),
+        search=search, uv_moments=_nan2() if uv_m is None else uv_m, area_px=float(area), cut_by_border=cut,
     )
 
 
@@ -353,6 +354,10 @@ class ConeFit:
     rms_px: float
 
 
+def _cone_failure(reason: str, axis: np.ndarray, alpha: float, inliers: np.ndarray, residual_px: np.ndarray) -> ConeFit:
+    return ConeFit(success=False, reason=reason, axis=axis, alpha=alpha, inliers=inliers, residual_px=residual_px, rms_px=math.nan)
+
+
 def fit_sphere_cone(
     xy: np.ndarray, f_px: float, tukey_c_px: float = 2.0, iterations: int = 8, w0: np.ndarray | None = None
 ) -> ConeFit:
@@ -377,7 +382,7 @@ def fit_sphere_cone(
         raise ValueError(f"xy: expected outline points of shape (N, 2), got {xy.shape}")
     n = len(xy)
     if n < 5:
-        return ConeFit(False, f"too few outline points ({n} < 5)", np.full(3, np.nan), math.nan, np.zeros(n, bool), np.full(n, np.nan), math.nan)
+        return _cone_failure(f"too few outline points ({n} < 5)", np.full(3, np.nan), math.nan, np.zeros(n, bool), np.full(n, np.nan))
     R = np.column_stack([xy, np.ones(n)])
     R /= np.sqrt(np.einsum("ij,ij->i", R, R))[:, None]
     if w0 is None:
@@ -401,7 +406,7 @@ def fit_sphere_cone(
         co0, co1, co2 = e * k - f * h, f * g - d * k, d * h - e * g
         det = a * co0 + b_ * co1 + c * co2
         if not abs(det) > 1e-300:
-            return ConeFit(False, "degenerate outline (no cone fits)", axis, alpha, np.zeros(n, bool), res, math.nan)
+            return _cone_failure("degenerate outline (no cone fits)", axis, alpha, np.zeros(n, bool), res)
         sol = np.array([
             r0 * co0 + b_ * (f * r2 - r1 * k) + c * (r1 * h - e * r2),
             a * (r1 * k - f * r2) + r0 * co1 + c * (d * r2 - r1 * g),
@@ -409,7 +414,7 @@ def fit_sphere_cone(
         ]) / det
         nw = math.sqrt(float(sol @ sol))
         if not math.isfinite(nw) or nw < 1.0:
-            return ConeFit(False, "degenerate outline (no cone fits)", np.full(3, np.nan), math.nan, np.zeros(n, bool), res, math.nan)
+            return _cone_failure("degenerate outline (no cone fits)", np.full(3, np.nan), math.nan, np.zeros(n, bool), res)
         axis = sol / nw
         alpha = math.acos(1.0 / nw)
         res = f_px * (np.arccos(np.minimum(R @ axis, 1.0)) - alpha)
@@ -420,7 +425,7 @@ def fit_sphere_cone(
         u = res / c
         w_new = np.where(np.abs(u) < 1.0, (1.0 - u * u) ** 2, 0.0)
         if np.count_nonzero(w_new) < 5:
-            return ConeFit(False, "robust fit rejected the outline", axis, alpha, w_new > 0, res, math.nan)
+            return _cone_failure("robust fit rejected the outline", axis, alpha, w_new > 0, res)
         w = w_new
         # settled: the centre ray and the radius moved by less than 0.002 px
         if it > 0 and f_px * (float(np.abs(axis - axis_prev).max()) + abs(alpha - alpha_prev)) < 2e-3:
@@ -428,8 +433,9 @@ def fit_sphere_cone(
         axis_prev, alpha_prev = axis, alpha
     inl = w > 0
     if axis[2] <= 0:
-        return ConeFit(False, "cone axis behind the camera", axis, alpha, inl, res, math.nan)
-    return ConeFit(True, "", axis, alpha, inl, res, float(np.sqrt(np.mean(res[inl] ** 2))))
+        return _cone_failure("cone axis behind the camera", axis, alpha, inl, res)
+    return ConeFit(success=True, reason="", axis=axis, alpha=alpha, inliers=inl, residual_px=res,
+                   rms_px=float(np.sqrt(np.mean(res[inl] ** 2))))
 
 
 # ---------------------------------------------------------------------------------- helpers
@@ -593,6 +599,64 @@ def detect_ball(
 
 
 def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win, t_s, label, pred) -> BallDetection:
+    """The ball in the window ``win`` (module doc, steps 2-4): the blob, the equalised
+    clustering on its pixels, and its sub-pixel centre (cone fit, or moments for a streak)."""
+    H, W = rgb.shape[:2]
+    win, wb = _blob_in_window(rgb, cfg, cl, win, pred)
+    if wb is None:
+        return _not_found("no blob of the ball's colour in the window", t_s, win, label)
+    x, y, bw, bh = wb.box
+    # filled blob (holes such as a highlight closed) in its bounding box, 1 px margin
+    u0, v0, _, _ = win
+    bx0, by0 = u0 + x, v0 + y
+    members = _cluster_members(wb, cl, math.pi * cfg.min_radius_px**2 * 0.5)
+    if members.blob is None:
+        return _not_found("blob rejected by the colour cluster's distance", t_s, win, label, area=float(members.n_inside))
+    blob = members.blob
+    mom = cv2.moments(blob, binaryImage=True)
+    area = float(mom["m00"])
+    if area < math.pi * cfg.min_radius_px**2 * 0.5:
+        return _not_found(f"blob too small ({area:.0f} px^2)", t_s, win, label, area=area)
+    uv_m, lam2, elong = _moment_shape(mom, area, bx0, by0)
+    pts, cut = _crack_points(blob, bx0, by0, W, H, rgb if cfg.subpixel_edges else None)
+    fit = _outline_cone_fit(pts, camera, cfg)
+    # A motion-blur streak: elongated, and (unlike an occluded or cut ball, whose hidden part
+    # leaves outline points *inside* the fitted circle) with outline points well *outside*
+    # the best circle.
+    streak = False
+    if elong > cfg.max_elongation and not cut:
+        if fit is None or not fit.success:
+            streak = True
+        else:
+            streak = float(np.mean(fit.residual_px > 2.0 * cfg.tukey_c_px)) > 0.1
+    centre = _ball_centre(camera, cfg, pts, fit, streak, cut, uv_m, lam2, elong)
+    if isinstance(centre, str):
+        return _not_found(centre, t_s, win, label, uv_m, area, cut=cut)
+    fx = camera.fx
+    alpha = centre.alpha
+    dist = cfg.ball_radius_m / math.sin(alpha) if cfg.ball_radius_m > 0 and alpha > 0 else math.nan
+    return BallDetection(
+        found=True, reason="", t_s=float(t_s), uv=np.asarray(centre.uv, dtype=float), xy=np.asarray(centre.xy, dtype=float),
+        radius_px=float(fx * math.tan(alpha)), angular_radius_rad=float(alpha), distance_m=float(dist),
+        confidence=float(np.clip(centre.confidence, 0.0, 1.0)), window=tuple(int(v) for v in win), search=label,
+        uv_moments=uv_m, area_px=area, coverage=float(centre.coverage), fit_rms_px=float(centre.rms_px),
+        cut_by_border=bool(cut), streak=bool(streak), method=centre.method, colour_hs=members.colour_hs,
+    )
+
+
+@dataclass(frozen=True)
+class _WindowBlob:
+    """The chosen blob of the cluster mask in a window."""
+
+    hls: np.ndarray  # (h, w, 3) the window's HLS image
+    contour: np.ndarray  # the blob's outer contour, window coordinates
+    box: tuple[int, int, int, int]  # x, y, w, h: its bounding box in the window
+
+
+def _blob_in_window(rgb, cfg: BallDetectorConfig, cl: HLSCluster, win, pred) -> tuple[tuple[int, int, int, int], _WindowBlob | None]:
+    """Step 3: the best blob of the cluster's mask in ``win`` (the largest; with a prediction,
+    large and near it) and the window searched last: a blob cut by the *window* (not the
+    image) edge grows the window around it and is searched again (3 tries at most)."""
     H, W = rgb.shape[:2]
     for _attempt in range(3):
         u0, v0, u1, v1 = win
@@ -600,7 +664,7 @@ def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win,
         m = cluster_mask(hls, cl)
         blobs = _find_blobs(m, math.pi * cfg.min_radius_px**2 * 0.5)
         if not blobs:
-            return _not_found("no blob of the ball's colour in the window", t_s, win, label)
+            return win, None
         if pred is not None and len(blobs) > 1:
             p = np.asarray(pred, dtype=float) - (u0, v0)
 
@@ -612,7 +676,6 @@ def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win,
         else:
             best = max(blobs, key=lambda b: b.area)
         x, y, bw, bh = cv2.boundingRect(best.contour)
-        # A blob cut by the *window* (not the image) edge: grow the window around it and redo.
         cut_l, cut_t = x == 0 and u0 > 0, y == 0 and v0 > 0
         cut_r, cut_b = x + bw == u1 - u0 and u1 < W, y + bh == v1 - v0 and v1 < H
         if not (cut_l or cut_t or cut_r or cut_b):
@@ -620,19 +683,31 @@ def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win,
         c = np.array([u0 + x + 0.5 * (bw - 1), v0 + y + 0.5 * (bh - 1)])
         win = _window(c, max(bw, bh) + 4, W, H)
         pred = c
-    # filled blob (holes such as a highlight closed) in its bounding box, 1 px margin
-    u0, v0, _, _ = win
-    bx0, by0 = u0 + x, v0 + y
+    return win, _WindowBlob(hls=hls, contour=best.contour, box=(x, y, bw, bh))
+
+
+@dataclass(frozen=True)
+class _Members:
+    """The blob's pixels that pass the equalised clustering (step 2)."""
+
+    blob: np.ndarray | None  # (h, w) uint8 filled mask of the members; None: too few
+    n_inside: int  # pixels of the filled contour
+    colour_hs: tuple[float, float]  # their median hue and saturation
+
+
+def _cluster_members(wb: _WindowBlob, cl: HLSCluster, min_area: float) -> _Members:
+    """Step 2: the elliptical chromatic distance on the blob's pixels; the members' outer shape
+    refilled (holes such as a highlight closed) and their median colour."""
+    x, y, bw, bh = wb.box
     blob = np.zeros((bh, bw), np.uint8)
-    cv2.drawContours(blob, [best.contour - np.array([[x, y]])], -1, 1, thickness=cv2.FILLED)
-    # equalised clustering: the elliptical chromatic distance on the blob's pixels
-    sub = hls[y : y + bh, x : x + bw]
+    cv2.drawContours(blob, [wb.contour - np.array([[x, y]])], -1, 1, thickness=cv2.FILLED)
+    sub = wb.hls[y : y + bh, x : x + bw]
     inside = blob.astype(bool)
     d = cl.distance(sub[..., 0], sub[..., 2])
     member = inside & (d <= cl.gate)
     n_member = int(np.count_nonzero(member))
-    if n_member < math.pi * cfg.min_radius_px**2 * 0.5:
-        return _not_found("blob rejected by the colour cluster's distance", t_s, win, label, area=float(inside.sum()))
+    if n_member < min_area:
+        return _Members(blob=None, n_inside=int(inside.sum()), colour_hs=(math.nan, math.nan))
     hs = sub[member]
     dh_med = float(np.median((hs[:, 0].astype(np.float32) - cl.hue + 90.0) % 180.0 - 90.0))
     colour_hs = ((cl.hue + dh_med) % 180.0, float(np.median(hs[:, 2])))
@@ -642,39 +717,55 @@ def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win,
         big = max(cnts, key=cv2.contourArea)
         blob = np.zeros((bh, bw), np.uint8)
         cv2.drawContours(blob, [big], -1, 1, thickness=cv2.FILLED)
-    mom = cv2.moments(blob, binaryImage=True)
-    area = float(mom["m00"])
-    if area < math.pi * cfg.min_radius_px**2 * 0.5:
-        return _not_found(f"blob too small ({area:.0f} px^2)", t_s, win, label, area=area)
+    return _Members(blob=blob, n_inside=int(inside.sum()), colour_hs=colour_hs)
+
+
+def _moment_shape(mom: dict, area: float, bx0: int, by0: int) -> tuple[np.ndarray, float, float]:
+    """The blob's centroid (2,) in image px, the smaller eigenvalue of its covariance (px^2) and
+    its elongation ``sqrt(lambda_1 / lambda_2)``, from ``cv2.moments``."""
     uv_m = np.array([bx0 + mom["m10"] / area, by0 + mom["m01"] / area])
     mu20, mu02, mu11 = mom["mu20"] / area, mom["mu02"] / area, mom["mu11"] / area
     tr, det = mu20 + mu02, mu20 * mu02 - mu11 * mu11
     disc = math.sqrt(max(0.0, tr * tr / 4 - det))
     lam1, lam2 = tr / 2 + disc, max(tr / 2 - disc, 1e-12)
-    elong = math.sqrt(lam1 / lam2)
-    pts, cut = _crack_points(blob, bx0, by0, W, H, rgb if cfg.subpixel_edges else None)
+    return uv_m, lam2, math.sqrt(lam1 / lam2)
+
+
+def _outline_cone_fit(pts: np.ndarray, camera: PinholeCamera, cfg: BallDetectorConfig) -> ConeFit | None:
+    """Step 4's cone fit of the outline ``pts`` (N, 2) px, None with fewer than 5 points.
+
+    Initial weights from the smallest enclosing circle of the outline: with less than half of
+    the ball hidden (occluder, border) it is the ball's circle, and the occluder's edge lies
+    inside it."""
+    if len(pts) < 5:
+        return None
+    (cu, cv), rc = cv2.minEnclosingCircle(pts.astype(np.float32))
+    d0 = np.hypot(pts[:, 0] - cu, pts[:, 1] - cv) - rc
+    c0 = max(2.0 * cfg.tukey_c_px, 0.15 * rc)
+    w0 = np.where(np.abs(d0) < c0, (1.0 - (d0 / c0) ** 2) ** 2, 0.0)
+    if np.count_nonzero(w0) < 5:
+        w0 = None
+    return fit_sphere_cone(camera.uv_to_xy(pts), camera.fx, cfg.tukey_c_px, w0=w0)
+
+
+@dataclass(frozen=True)
+class _Centre:
+    """The ball's centre and angular radius, and how they were found."""
+
+    uv: np.ndarray
+    xy: np.ndarray
+    alpha: float
+    coverage: float
+    rms_px: float
+    confidence: float
+    method: str
+
+
+def _ball_centre(camera: PinholeCamera, cfg: BallDetectorConfig, pts: np.ndarray, fit: ConeFit | None, streak: bool,
+                 cut: bool, uv_m: np.ndarray, lam2: float, elong: float) -> _Centre | str:
+    """The cone fit's centre when it sees enough of the outline and is plausible, else the
+    blob's moments (a streak, a failed fit); or the reason the ball is not accepted."""
     fx = camera.fx
-    fit = None
-    if len(pts) >= 5:
-        # initial weights from the smallest enclosing circle of the outline: with less than
-        # half of the ball hidden (occluder, border) it is the ball's circle, and the
-        # occluder's edge lies inside it
-        (cu, cv), rc = cv2.minEnclosingCircle(pts.astype(np.float32))
-        d0 = np.hypot(pts[:, 0] - cu, pts[:, 1] - cv) - rc
-        c0 = max(2.0 * cfg.tukey_c_px, 0.15 * rc)
-        w0 = np.where(np.abs(d0) < c0, (1.0 - (d0 / c0) ** 2) ** 2, 0.0)
-        if np.count_nonzero(w0) < 5:
-            w0 = None
-        fit = fit_sphere_cone(camera.uv_to_xy(pts), fx, cfg.tukey_c_px, w0=w0)
-    # A motion-blur streak: elongated, and (unlike an occluded or cut ball, whose hidden part
-    # leaves outline points *inside* the fitted circle) with outline points well *outside*
-    # the best circle.
-    streak = False
-    if elong > cfg.max_elongation and not cut:
-        if fit is None or not fit.success:
-            streak = True
-        else:
-            streak = float(np.mean(fit.residual_px > 2.0 * cfg.tukey_c_px)) > 0.1
     method = "moments" if (streak or fit is None or not fit.success) else "cone-fit"
     if method == "cone-fit":
         uv_fit = camera.project(fit.axis)
@@ -683,33 +774,19 @@ def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win,
         plausible = cfg.min_radius_px <= r_px <= cfg.max_radius_px and np.all(np.isfinite(uv_fit))
         if cov < cfg.min_coverage or not plausible:
             if cut:
-                why = "ball cut by the image border: too little of its outline is visible to fit" if plausible else "implausible circle fit on a ball cut by the border"
-                return _not_found(why, t_s, win, label, uv_m, area, cut=True)
+                return "ball cut by the image border: too little of its outline is visible to fit" if plausible else "implausible circle fit on a ball cut by the border"
             method = "moments"
     if method == "moments":
         if cut:
-            return _not_found("ball cut by the image border and its outline fit failed", t_s, win, label, uv_m, area, cut=True)
+            return "ball cut by the image border and its outline fit failed"
         r_px = 2.0 * math.sqrt(lam2)  # minor semi-axis of the blob (a disc of radius r: lambda = r^2 / 4)
         if not cfg.min_radius_px <= r_px <= cfg.max_radius_px:
-            return _not_found(f"blob radius {r_px:.1f} px outside [{cfg.min_radius_px}, {cfg.max_radius_px}] px", t_s, win, label, uv_m, area)
-        uv = uv_m
-        xy = camera.uv_to_xy(uv)
-        alpha = math.atan(r_px / fx)
-        cov = 1.0
-        rms = math.nan
-        conf = 1.0 / elong if streak else 0.5
-    else:
-        uv = uv_fit
-        xy = fit.axis[:2] / fit.axis[2]
-        alpha = fit.alpha
-        rms = fit.rms_px
-        conf = min(1.0, cov) * math.exp(-((rms / 1.0) ** 2))
-    dist = cfg.ball_radius_m / math.sin(alpha) if cfg.ball_radius_m > 0 and alpha > 0 else math.nan
-    return BallDetection(
-        True, "", float(t_s), np.asarray(uv, dtype=float), np.asarray(xy, dtype=float), float(fx * math.tan(alpha)),
-        float(alpha), float(dist), float(np.clip(conf, 0.0, 1.0)), tuple(int(v) for v in win), label, uv_m, area,
-        float(cov), float(rms), bool(cut), bool(streak), method, colour_hs,
-    )
+            return f"blob radius {r_px:.1f} px outside [{cfg.min_radius_px}, {cfg.max_radius_px}] px"
+        return _Centre(uv=uv_m, xy=camera.uv_to_xy(uv_m), alpha=math.atan(r_px / fx), coverage=1.0, rms_px=math.nan,
+                       confidence=1.0 / elong if streak else 0.5, method=method)
+    rms = fit.rms_px
+    return _Centre(uv=uv_fit, xy=fit.axis[:2] / fit.axis[2], alpha=fit.alpha, coverage=cov, rms_px=rms,
+                   confidence=min(1.0, cov) * math.exp(-((rms / 1.0) ** 2)), method=method)
 
 
 # ---------------------------------------------------------------------------------- tracker
