@@ -8,7 +8,8 @@ Example::
 On a synthetic throw nearly straight at an in-hand camera
 (:mod:`vismanip.estimation.synthetic_throw`: tennis ball thrown from (3.5, 0, 1.3) m to
 (0.55, 0, 0.55) m in 0.9 s, 640x480 camera with 60 deg vertical FOV 0.25 m from the arrival
-point, looking at the ball) it prints, for a camera that only rotates, one that also translates sideways, and the rotating camera with the apparent radius:
+point, looking at the ball) it prints, for a camera that only rotates, one that also
+translates sideways, and the rotating camera with the apparent radius:
 
 - the Cramér-Rao bound of the catch-point error (``sqrt(trace)``, m) with the frames up to
   0.3, 0.2 and 0.1 s before arrival (:func:`vismanip.estimation.crb.catch_point_crb`);
