@@ -44,13 +44,21 @@ def roty(angle: float) -> np.ndarray:
 
 
 def rotz(angle: float) -> np.ndarray:
-    """Rotation matrix (3, 3) about z by ``angle`` rad."""
+    """Rotation matrix (3, 3) about z by ``angle`` rad.
+
+    >>> np.round(rotz(np.pi / 2) @ [1.0, 0.0, 0.0], 3)
+    array([0., 1., 0.])
+    """
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def skew(w: np.ndarray) -> np.ndarray:
-    """Skew-symmetric matrix S(w) (3, 3) such that ``S(w) @ p == cross(w, p)``."""
+    """Skew-symmetric matrix S(w) (3, 3) such that ``S(w) @ p == cross(w, p)``.
+
+    >>> skew([1.0, 2.0, 3.0]) @ [4.0, 5.0, 6.0]
+    array([-3.,  6., -3.])
+    """
     w = np.asarray(w, dtype=float)
     if w.shape != (3,):
         raise ValueError(f"skew expects a vector of shape (3,), got shape {w.shape}")
@@ -58,7 +66,11 @@ def skew(w: np.ndarray) -> np.ndarray:
 
 
 def rot_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
-    """Rotation (3, 3) of ``angle`` rad about the unit ``axis`` (Rodrigues' formula)."""
+    """Rotation (3, 3) of ``angle`` rad about ``axis`` (normalised here; Rodrigues' formula).
+
+    >>> np.allclose(rot_axis_angle([0.0, 0.0, 2.0], 0.4), rotz(0.4))
+    True
+    """
     axis = np.asarray(axis, dtype=float)
     n = np.linalg.norm(axis)
     if n == 0.0:
@@ -68,7 +80,15 @@ def rot_axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
 
 
 def make_T(R: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarray:
-    """Homogeneous transform (4, 4) from a rotation (3, 3) and a translation (3,)."""
+    """Homogeneous transform (4, 4) from a rotation (3, 3) and a translation (3,); either may
+    be left out (identity rotation, zero translation).
+
+    >>> np.round(make_T(rotz(np.pi / 2), [1.0, 2.0, 3.0]), 3)
+    array([[ 0., -1.,  0.,  1.],
+           [ 1.,  0.,  0.,  2.],
+           [ 0.,  0.,  1.,  3.],
+           [ 0.,  0.,  0.,  1.]])
+    """
     T = np.eye(4)
     if R is not None:
         T[:3, :3] = R
@@ -78,7 +98,14 @@ def make_T(R: np.ndarray | None = None, t: np.ndarray | None = None) -> np.ndarr
 
 
 def inv_T(T: np.ndarray) -> np.ndarray:
-    """Inverse of a rigid transform: ``inv_T(T_a_b) == T_b_a``."""
+    """Inverse of a rigid transform: ``inv_T(T_a_b) == T_b_a`` (``R.T``, ``-R.T @ t``).
+
+    >>> T_a_b = make_T(rotz(0.3), [1.0, 2.0, 3.0])
+    >>> np.allclose(inv_T(T_a_b) @ T_a_b, np.eye(4))
+    True
+    >>> inv_T(make_T(t=[1.0, 2.0, 3.0]))[:3, 3]
+    array([-1., -2., -3.])
+    """
     R = T[:3, :3]
     out = np.eye(4)
     out[:3, :3] = R.T
@@ -87,7 +114,13 @@ def inv_T(T: np.ndarray) -> np.ndarray:
 
 
 def transform_points(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
-    """Points (N, 3) or (3,) in frame b mapped to frame a."""
+    """Points (N, 3) or (3,) in frame b mapped to frame a: ``p_a = R_a_b p_b + t_a_b``.
+
+    >>> T_a_b = make_T(rotz(np.pi / 2), [1.0, 0.0, 0.0])
+    >>> np.round(transform_points(T_a_b, [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), 3)
+    array([[1., 0., 0.],
+           [1., 1., 0.]])
+    """
     p_b = np.asarray(p_b, dtype=float)
     return p_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
 
@@ -98,7 +131,11 @@ def rpy_to_R(roll: float, pitch: float, yaw: float) -> np.ndarray:
 
 
 def R_to_rpy(R: np.ndarray) -> np.ndarray:
-    """Inverse of :func:`rpy_to_R`; returns (roll, pitch, yaw) in rad."""
+    """Inverse of :func:`rpy_to_R`; returns (roll, pitch, yaw) in rad.
+
+    >>> np.round(R_to_rpy(rpy_to_R(0.1, -0.2, 0.3)), 6)
+    array([ 0.1, -0.2,  0.3])
+    """
     pitch = np.arcsin(-np.clip(R[2, 0], -1.0, 1.0))
     roll = np.arctan2(R[2, 1], R[2, 2])
     yaw = np.arctan2(R[1, 0], R[0, 0])
@@ -106,7 +143,11 @@ def R_to_rpy(R: np.ndarray) -> np.ndarray:
 
 
 def quat_wxyz_to_R(q: np.ndarray) -> np.ndarray:
-    """Rotation (3, 3) from a unit quaternion (w, x, y, z), MuJoCo's order."""
+    """Rotation (3, 3) from a quaternion (w, x, y, z), MuJoCo's order (normalised here).
+
+    >>> np.allclose(quat_wxyz_to_R([0.0, 0.0, 0.0, 1.0]), rotz(np.pi))
+    True
+    """
     w, x, y, z = np.asarray(q, dtype=float) / np.linalg.norm(q)
     return np.array(
         [
@@ -118,7 +159,13 @@ def quat_wxyz_to_R(q: np.ndarray) -> np.ndarray:
 
 
 def R_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
+    """Unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0.
+
+    >>> np.round(R_to_quat_wxyz(rotx(np.pi / 2)), 4)
+    array([0.7071, 0.7071, 0.    , 0.    ])
+    >>> np.allclose(quat_wxyz_to_R(R_to_quat_wxyz(rpy_to_R(0.1, -0.2, 0.3))), rpy_to_R(0.1, -0.2, 0.3))
+    True
+    """
     R = np.asarray(R, dtype=float)
     tr = np.trace(R)
     if tr > 0:
@@ -138,7 +185,11 @@ def R_to_quat_wxyz(R: np.ndarray) -> np.ndarray:
 
 
 def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Smallest rotation (3, 3) taking direction ``a`` onto direction ``b``."""
+    """Smallest rotation (3, 3) taking direction ``a`` onto direction ``b``.
+
+    >>> np.round(rotation_between([2.0, 0.0, 0.0], [0.0, 1.0, 0.0]) @ [1.0, 0.0, 0.0], 6)
+    array([0., 1., 0.])
+    """
     a = np.asarray(a, dtype=float) / np.linalg.norm(a)
     b = np.asarray(b, dtype=float) / np.linalg.norm(b)
     v = np.cross(a, b)
@@ -161,6 +212,19 @@ def look_at_R(eye: np.ndarray, target: np.ndarray, up: np.ndarray = (0.0, 0.0, 1
     ----------
     eye, target : (3,) world coordinates, m.
     up : (3,) world direction that should appear upward in the image.
+
+    Examples
+    --------
+    A level camera looking along the world's +x: the optical axis is +x, the image's "down"
+    (y) is the world's -z and its "right" (x) the world's -y.
+
+    >>> R_world_cam = look_at_R([0.0, 0.0, 1.0], [2.0, 0.0, 1.0])
+    >>> R_world_cam[:, 2] + 0.0
+    array([1., 0., 0.])
+    >>> R_world_cam[:, 1] + 0.0
+    array([ 0.,  0., -1.])
+    >>> R_world_cam[:, 0] + 0.0
+    array([ 0., -1.,  0.])
     """
     z = np.asarray(target, dtype=float) - np.asarray(eye, dtype=float)
     if np.linalg.norm(z) == 0:
@@ -181,6 +245,14 @@ def twist_transform(T_a_b: np.ndarray) -> np.ndarray:
     velocity of the body point at b's origin, onto the same motion expressed in frame a,
     ``v_a = V_a_b @ v_b``, with the linear part now the velocity of the body point at a's
     origin: ``V = [[R, S(t) R], [0, R]]``.
+
+    Examples
+    --------
+    A body spinning at 1 rad/s about the z axis through b's origin, seen from a frame whose
+    origin is 1 m behind it along x: the body point at a's origin moves at 1 m/s along -y.
+
+    >>> twist_transform(make_T(t=[1.0, 0.0, 0.0])) @ [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+    array([ 0., -1.,  0.,  0.,  0.,  1.])
     """
     R = T_a_b[:3, :3]
     t = T_a_b[:3, 3]
@@ -192,7 +264,11 @@ def twist_transform(T_a_b: np.ndarray) -> np.ndarray:
 
 
 def angle_between(a: np.ndarray, b: np.ndarray) -> float:
-    """Angle in rad between two vectors (3,)."""
+    """Angle in rad between two vectors (3,), in [0, pi].
+
+    >>> round(angle_between([1.0, 0.0, 0.0], [1.0, 1.0, 0.0]), 6)
+    0.785398
+    """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     c = np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b))
