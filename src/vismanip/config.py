@@ -117,6 +117,24 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     ConfigError
         On an unknown key, a missing required key, a value of the wrong type, or a value the
         dataclass's own validation rejects.
+
+    Examples
+    --------
+    >>> from dataclasses import dataclass
+    >>> @dataclass(frozen=True)
+    ... class Throw:
+    ...     speed_mps: float
+    ...     target_m: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    >>> from_dict(Throw, {"speed_mps": 5, "target_m": [0.5, 0.0, 1.2]})
+    Throw(speed_mps=5.0, target_m=(0.5, 0.0, 1.2))
+    >>> from_dict(Throw, {"speed": 5}, "scenario.throw")
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: scenario.throw.speed: unknown key in scenario.throw (expected one of: speed_mps, target_m)
+    >>> from_dict(Throw, {"speed_mps": "fast"}, "throw")
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: throw.speed_mps: expected a number, got 'fast'
     """
     if not isinstance(data, dict):
         raise ConfigError(f"{where or cls.__name__}: expected a table, got {data!r}")
@@ -144,7 +162,14 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
 
 
 def check_positive(name: str, value: float) -> None:
-    """Raise ConfigError unless ``value > 0``."""
+    """Raise ConfigError unless ``value > 0``.
+
+    >>> check_positive("camera.rate_hz", 30.0)
+    >>> check_positive("camera.rate_hz", 0)
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: camera.rate_hz: expected a value > 0, got 0
+    """
     if not value > 0:
         raise ConfigError(f"{name}: expected a value > 0, got {value!r}")
 
@@ -156,20 +181,39 @@ def check_nonnegative(name: str, value: float) -> None:
 
 
 def check_range(name: str, value: float, lo: float, hi: float) -> None:
-    """Raise ConfigError unless ``lo <= value <= hi``."""
+    """Raise ConfigError unless ``lo <= value <= hi``.
+
+    >>> check_range("gripper", 1.5, 0.0, 1.0)
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: gripper: expected a value in [0.0, 1.0], got 1.5
+    """
     if not lo <= value <= hi:
         raise ConfigError(f"{name}: expected a value in [{lo}, {hi}], got {value!r}")
 
 
 def check_choice(name: str, value: Any, choices: typing.Iterable[Any]) -> None:
-    """Raise ConfigError unless ``value`` is one of ``choices``."""
+    """Raise ConfigError unless ``value`` is one of ``choices``.
+
+    >>> check_choice("robot.tool", "spoon", ["cup", "paddle", "gripper"])
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: robot.tool: expected one of ['cup', 'paddle', 'gripper'], got 'spoon'
+    """
     choices = list(choices)
     if value not in choices:
         raise ConfigError(f"{name}: expected one of {choices}, got {value!r}")
 
 
 def check_vector(name: str, value: typing.Sequence[float], length: int) -> None:
-    """Raise ConfigError unless ``value`` is a sequence of ``length`` finite numbers."""
+    """Raise ConfigError unless ``value`` is a sequence of ``length`` finite numbers.
+
+    >>> check_vector("camera.position_m", (1.0, 0.0, 2.0), 3)
+    >>> check_vector("camera.position_m", (1.0, float("nan"), 2.0), 3)
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: camera.position_m: expected 3 finite numbers, got (1.0, nan, 2.0)
+    """
     try:
         ok = len(value) == length and all(float(v) == float(v) and abs(float(v)) != float("inf") for v in value)
     except (TypeError, ValueError):
@@ -179,7 +223,14 @@ def check_vector(name: str, value: typing.Sequence[float], length: int) -> None:
 
 
 def check_interval(name: str, value: typing.Sequence[float], lo: float = -float("inf"), hi: float = float("inf")) -> None:
-    """Raise ConfigError unless ``value`` is ``(a, b)`` with ``lo <= a <= b <= hi``."""
+    """Raise ConfigError unless ``value`` is ``(a, b)`` with ``lo <= a <= b <= hi``.
+
+    >>> check_interval("depth_range_m", (0.8, 4.0), lo=0.0)
+    >>> check_interval("depth_range_m", (4.0, 0.8), lo=0.0)
+    Traceback (most recent call last):
+        ...
+    vismanip.errors.ConfigError: depth_range_m: expected [min, max] with 0.0 <= min <= max <= inf, got [4.0, 0.8]
+    """
     check_vector(name, value, 2)
     a, b = value
     if not (lo <= a <= b <= hi):
