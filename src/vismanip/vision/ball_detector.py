@@ -1,56 +1,20 @@
 """Ball recognition for the monocular catcher: HLS colour clustering with a dynamic window.
 
 Reference: lecture "Vision for Robotic Manipulation" (papers/000), "3D Monocular Robotic Ball
-Catching", slide "Ball Recognition" (12/54):
+Catching", slide "Ball Recognition" (12/54): "The whole image is elaborated until the ball is
+detected, then a dynamic windowing technique, which is based on a first-order prediction
+algorithm of the ball motion in the image plane, is employed after the first detection. An
+equalized color-based clustering is adopted in the image processing, and it makes use of the
+Hue, Lightness, and Saturation Color Space."
 
-    "The whole image is elaborated until the ball is detected, then a dynamic windowing
-    technique, which is based on a first-order prediction algorithm of the ball motion in the
-    image plane, is employed after the first detection. An equalized color-based clustering is
-    adopted in the image processing, and it makes use of the Hue, Lightness, and Saturation
-    Color Space."
+The slide gives no more detail; the steps, each with its choice written beside the code:
 
-The slide gives no more detail; what we do, step by step (each step names the choice):
-
-1. **Colour space** (slide): OpenCV's 8-bit HLS, H in [0, 180), L and S in [0, 255].
-2. **Equalised clustering** (our reading): a pixel belongs to the ball's cluster when its
-   chromaticity (hue, saturation) is close to the cluster's, with the two axes *equalised* by
-   the cluster's spread, ``d^2 = (dH/sigma_H)^2 + (max(0, S0 - S)/sigma_S)^2 <= gate^2``;
-   lightness is left out of the distance and only gates pixels too dark or too bright for a
-   hue to exist. Hue and HLS saturation do not change when a colour is scaled darker (for
-   L <= 127), so the shaded underside of a ball lit from above stays in the cluster, which a
-   threshold on brightness (HSV's V) cuts off, biasing the centroid upward. The cluster's
-   centre follows the ball's measured colour (exponential forgetting, bounded around the
-   configured colour) so that slow changes of illumination are tracked.
-   Implementation: ``cv2.inRange`` on the cluster's bounding box in HLS (a fast superset),
-   then the elliptical test on the candidate blob's pixels only.
-3. **Blob**: outer contours of the cluster mask (``cv2.findContours``, holes such as the
-   specular highlight filled); the candidate with the best score (area, and distance to the
-   prediction when tracking).
-4. **Sub-pixel centre** (our addition, needed for the 0.5 px target and for balls cut by the
-   image border or occluded): the blob's boundary as crack points (midpoints between a ball
-   pixel and a 4-neighbour outside it; unbiased for a point-sampled render), moved along the
-   crack by the two pixels' colour coverage where the edge is anti-aliased or blurred
-   (``subpixel_edges``), back-projected to rays, and a *cone fit*: the rays ``r_i`` tangent
-   to a sphere make a constant angle ``alpha`` with the ray to its centre ``a``, so
-   ``r_i . a / |a| = cos(alpha)``, linear in ``a / cos(alpha)``. Its least-squares solution,
-   re-weighted with Tukey's biweight on the angular residuals (in px, started from the
-   weights of the outline's smallest enclosing circle), gives the *projection of the ball's
-   centre* (not the centre of its elliptical image, which differs off-axis) and the angular
-   radius ``alpha``, exactly for a sphere seen through a pinhole (lens distortion is removed
-   by the back-projection). Crack points on the image border are left out, and the robust
-   weights reject an occluder's edge (which lies *inside* the ball's circle) when most of the
-   outline is visible. A blob that is elongated *and* has outline points well *outside* the
-   fitted circle is a motion-blur streak: its centre comes from the blob's moments (the
-   mid-exposure position of a uniform streak) and ``streak`` is set. Blur also lowers the
-   ``confidence`` (the fit's residuals grow). Known limit: with strong shading, blur mixes
-   the dark underside into the background first, which biases the centre toward the lit
-   side (about 1 px for a 9 px ball blurred over 10 px, in the tests).
-5. **Dynamic window** (slide): after the first detection only a window is searched, centred
-   on the first-order prediction ``uv(t) = uv_k + (uv_k - uv_{k-1}) (t - t_k) / (t_k - t_{k-1})``
-   with the frames' own times (a dropped frame lengthens ``t - t_k``), sized by the ball's
-   apparent radius plus the distance the ball moves in the image during ``t - t_k``. When the
-   ball is not found in the window, the window grows (factor ``window_growth`` per missed
-   frame); after ``max_window_misses`` misses the whole image is searched again.
+1. colour space (slide): OpenCV's 8-bit HLS, H in [0, 180), L and S in [0, 255];
+2. equalised clustering (our reading): :class:`HLSCluster`;
+3. the blob: outer contours of the cluster mask, the best candidate (``_blob_in_window``);
+4. the sub-pixel centre (our addition): the outline's crack points, a cone fit
+   (:func:`fit_sphere_cone`) or the moments of a motion-blur streak (``_detect_in_window``);
+5. the dynamic window (slide): :class:`BallDetector`.
 
 Outputs are :class:`BallDetection` objects; an absent ball is a result with ``found=False`` and
 a ``reason``, never an exception. Pixel convention: integer coordinates are pixel centres
@@ -87,7 +51,20 @@ log = logging.getLogger(__name__)
 # ---------------------------------------------------------------------------------- colour
 @dataclass(frozen=True)
 class HLSCluster:
-    """The ball's colour cluster in OpenCV 8-bit HLS.
+    """The ball's colour cluster in OpenCV 8-bit HLS (the lecture's "equalized color-based
+    clustering", papers/000 slide 12, as we read it).
+
+    A pixel belongs to the ball's cluster when its chromaticity (hue, saturation) is close to
+    the cluster's, with the two axes *equalised* by the cluster's spread,
+    ``d^2 = (dH/sigma_H)^2 + (max(0, S0 - S)/sigma_S)^2 <= gate^2``; lightness is left out of
+    the distance and only gates pixels too dark or too bright for a hue to exist. Hue and HLS
+    saturation do not change when a colour is scaled darker (for L <= 127), so the shaded
+    underside of a ball lit from above stays in the cluster, which a threshold on brightness
+    (HSV's V) cuts off, biasing the centroid upward. The cluster's centre follows the ball's
+    measured colour (:class:`BallDetector`: exponential forgetting, bounded around the
+    configured colour) so that slow changes of illumination are tracked. Implementation:
+    ``cv2.inRange`` on the cluster's bounding box in HLS (a fast superset,
+    :func:`cluster_mask`), then the elliptical test on the candidate blob's pixels only.
 
     Parameters
     ----------
@@ -376,6 +353,13 @@ def fit_sphere_cone(
     tukey_c_px : smallest Tukey threshold, px.
     iterations : re-weighting passes.
     w0 : (N,) initial weights in [0, 1] (default all 1: the plain least-squares fit first).
+
+    The outline of a sphere seen 2.86 deg wide straight ahead:
+
+    >>> th = np.linspace(0.0, 2 * np.pi, 24, endpoint=False)
+    >>> fit = fit_sphere_cone(0.05 * np.column_stack([np.cos(th), np.sin(th)]), f_px=500.0)
+    >>> fit.success, (np.round(fit.axis, 6) + 0.0).tolist(), round(math.degrees(fit.alpha), 4)
+    (True, [0.0, 0.0, 1.0], 2.8624)
     """
     xy = np.asarray(xy, dtype=float)
     if xy.ndim != 2 or xy.shape[1] != 2:
@@ -569,6 +553,16 @@ def detect_ball(
     Returns
     -------
     BallDetection
+
+    A disc of the lab ball's colour, radius 10 px, centred at (40.3, 30.7) px:
+
+    >>> cam = PinholeCamera(80, 60, 70.0, 70.0, 39.5, 29.5)
+    >>> img = np.full((60, 80, 3), 120, np.uint8)
+    >>> vv, uu = np.mgrid[0:60, 0:80]
+    >>> img[(uu - 40.3) ** 2 + (vv - 30.7) ** 2 <= 10.0**2] = (216, 242, 38)
+    >>> det = detect_ball(img, cam)
+    >>> det.found, np.round(det.uv, 1).tolist(), round(det.radius_px, 1), det.method
+    (True, [40.3, 30.7], 10.0, 'cone-fit')
     """
     cfg = config or _DEFAULT_CONFIG
     cl = cluster or cfg.cluster
@@ -600,7 +594,23 @@ def detect_ball(
 
 def _detect_in_window(rgb, camera, cfg: BallDetectorConfig, cl: HLSCluster, win, t_s, label, pred) -> BallDetection:
     """The ball in the window ``win`` (module doc, steps 2-4): the blob, the equalised
-    clustering on its pixels, and its sub-pixel centre (cone fit, or moments for a streak)."""
+    clustering on its pixels, and its sub-pixel centre.
+
+    The sub-pixel centre (needed for the 0.5 px target and for balls cut by the image border
+    or occluded): the blob's boundary as crack points (``_crack_points``), back-projected to
+    rays, and a cone fit (:func:`fit_sphere_cone`), started from the weights of the outline's
+    smallest enclosing circle. It gives the *projection of the ball's centre* (not the centre
+    of its elliptical image, which differs off-axis) and the angular radius ``alpha``, exactly
+    for a sphere seen through a pinhole (lens distortion is removed by the back-projection).
+    Crack points on the image border are left out, and the robust weights reject an
+    occluder's edge (which lies *inside* the ball's circle) when most of the outline is
+    visible. A blob that is elongated *and* has outline points well *outside* the fitted
+    circle is a motion-blur streak: its centre comes from the blob's moments (the
+    mid-exposure position of a uniform streak) and ``streak`` is set. Blur also lowers the
+    ``confidence`` (the fit's residuals grow). Known limit: with strong shading, blur mixes
+    the dark underside into the background first, which biases the centre toward the lit
+    side (about 1 px for a 9 px ball blurred over 10 px, in the tests).
+    """
     H, W = rgb.shape[:2]
     win, wb = _blob_in_window(rgb, cfg, cl, win, pred)
     if wb is None:
@@ -791,7 +801,14 @@ def _ball_centre(camera: PinholeCamera, cfg: BallDetectorConfig, pts: np.ndarray
 
 # ---------------------------------------------------------------------------------- tracker
 class BallDetector:
-    """Ball recognition with the lecture's dynamic window (module doc).
+    """Ball recognition with the lecture's dynamic window (papers/000, slide 12).
+
+    After the first detection only a window is searched, centred on the first-order
+    prediction ``uv(t) = uv_k + (uv_k - uv_{k-1}) (t - t_k) / (t_k - t_{k-1})`` with the
+    frames' own times (a dropped frame lengthens ``t - t_k``), sized by the ball's apparent
+    radius plus the distance the ball moves in the image during ``t - t_k``. When the ball is
+    not found in the window, the window grows (factor ``window_growth`` per missed frame);
+    after ``max_window_misses`` misses the whole image is searched again.
 
     Parameters
     ----------
