@@ -190,3 +190,12 @@ def test_an_unknown_option_is_named_with_the_valid_ones(skill):
     assert make_skill(skill, gate_m=0.2).config.gate_m == 0.2
     with pytest.raises(ValueError, match="InterceptSkillConfig.rendezvous: expected 'reaction' or 'earliest', got 'x'"):
         make_skill(skill, rendezvous="x")
+
+
+@pytest.mark.parametrize("module", ["config", "perception", "velocity", "planning"])
+def test_the_docstring_examples(module):
+    import doctest
+    import importlib
+
+    res = doctest.testmod(importlib.import_module(f"vismanip.skills.intercept.{module}"))
+    assert res.attempted > 0 and res.failed == 0, res

@@ -23,6 +23,9 @@ def lab_blur_config(camera_cfg=None, depth_exposure_fraction: float | None = Non
     0.5: the depth silhouette sits at the streak's centre and the sign of the motion cannot be
     read from the frame (:class:`~vismanip.skills.intercept.velocity.VolumePrior` chooses it).
     The Kinect's depth noise coefficient is taken from the camera config when given.
+
+    >>> lab_blur_config().depth_exposure_fraction, lab_blur_config(theta_mode="zero").theta_mode
+    (0.5, 'zero')
     """
     kw: dict[str, Any] = {"depth_exposure_fraction": 0.5 if depth_exposure_fraction is None else depth_exposure_fraction}
     if camera_cfg is not None and getattr(camera_cfg, "depth_noise_coeff", 0.0) > 0:

@@ -53,7 +53,11 @@ class Detection:
 
 def detector_background(bg: np.ndarray) -> np.ndarray:
     """The background (H, W) as the blob detector takes it: NaN where there was no return
-    (any valid depth there is foreground)."""
+    (any valid depth there is foreground).
+
+    >>> detector_background(np.array([[2.0, np.inf]])).tolist()
+    [[2.0, nan]]
+    """
     bg = bg.copy()
     bg[~np.isfinite(bg)] = np.nan  # no return: any valid depth there is foreground
     return bg
@@ -61,7 +65,11 @@ def detector_background(bg: np.ndarray) -> np.ndarray:
 
 def update_background(bg: np.ndarray, depth: np.ndarray) -> np.ndarray:
     """Per pixel the farthest depth seen, from valid readings only: a pixel with no return now
-    (too near: the object itself close to the camera) keeps its background."""
+    (too near: the object itself close to the camera) keeps its background.
+
+    >>> update_background(np.array([[2.0, 2.0, 2.0]]), np.array([[1.5, 3.0, np.nan]])).tolist()
+    [[2.0, 3.0, 2.0]]
+    """
     return np.where(np.isfinite(depth), np.maximum(bg, depth), bg)
 
 

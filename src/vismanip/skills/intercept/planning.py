@@ -31,7 +31,14 @@ __all__ = ["planning_spec", "PassThroughProfile", "nearest_reachable", "aim_poin
 
 def planning_spec(spec: RobotSpec, fraction: float, range_margin: float) -> RobotSpec:
     """The arm as the skill plans with it: ``fraction`` of the velocity and acceleration limits
-    and the joint ranges shrunk by ``range_margin`` rad at both ends."""
+    and the joint ranges shrunk by ``range_margin`` rad at both ends.
+
+    >>> from vismanip.robot.models.crs_catalyst5 import crs_catalyst5
+    >>> spec = crs_catalyst5()
+    >>> plan = planning_spec(spec, 0.9, 0.02)
+    >>> round(float(plan.q_min[1]), 3), round(float(plan.qd_max[0] / spec.qd_max[0]), 3)
+    (0.02, 0.9)
+    """
     narrow = [j.name for j in spec.joints if j.q_max - j.q_min <= 2.0 * range_margin]
     if narrow:
         raise ValueError(f"range_margin_rad = {range_margin} rad leaves no range for joint(s) {', '.join(narrow)} of {spec.name}")
@@ -62,6 +69,15 @@ class PassThroughProfile:
     q0, v0, q1 : rad, rad/s, rad; T : the requested arrival time, s.
     segments : ((duration_s, accel), ...) up to the arrival and then the braking.
     t_hit : when the joint is at ``q1``, s; saturated : whether a limit changed eq. 44's motion.
+
+    >>> p = PassThroughProfile.plan(0.1, 0.0, 0.4, 0.1, v_max=50.0, a_max=100.0)  # eq. 45: 60 rad/s^2
+    >>> p.segments, p.saturated
+    (((0.1, 60.0), (0.06, -100.0)), False)
+    >>> [round(x, 6) for x in p.sample(0.1)]  # at q1 after T, moving
+    [0.4, 6.0, 60.0]
+    >>> p = PassThroughProfile.plan(0.0, 0.0, 1.0, 0.1, v_max=50.0, a_max=100.0)  # would need 200 rad/s^2
+    >>> round(p.t_hit, 4), p.saturated
+    (0.1414, True)
     """
 
     q0: float
@@ -121,7 +137,14 @@ def _sigmoid_plan(q0: float, v0: float, q1: float, v_max: float, a_max: float) -
 
 def nearest_reachable(spec: RobotSpec, p_base: np.ndarray, q_seed: np.ndarray) -> np.ndarray:
     """Joint positions (n,) within the ranges whose tool point is nearest ``p_base`` (3,) (base
-    frame, m), moving q1-q3 only (q4, q5 held at ``q_seed``'s): bounded least squares."""
+    frame, m), moving q1-q3 only (q4, q5 held at ``q_seed``'s): bounded least squares.
+
+    >>> from vismanip.robot.models.crs_catalyst5 import crs_catalyst5
+    >>> spec = crs_catalyst5()
+    >>> q = nearest_reachable(spec, np.array([0.0, 0.0, 2.0]), spec.q_home)  # straight up, out of reach
+    >>> round(float(fk(spec, q)[2, 3]), 3), bool(np.all((spec.q_min <= q) & (q <= spec.q_max)))
+    (0.921, True)
+    """
     q_seed = np.asarray(q_seed, dtype=float)
     lo, hi = spec.q_min[:3], spec.q_max[:3]
     x0 = np.clip(q_seed[:3], lo + 1e-9, hi - 1e-9)
