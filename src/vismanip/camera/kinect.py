@@ -9,36 +9,9 @@ leaves it out unless asked.
 
 Depth noise (FACTS.md, after Khoshelham & Oude Elberink 2012): sigma_z ~= 1.6e-3 z^2 m.
 
-Mounting (Ch. III, Fig. 23): the camera is "mounted on the right side of the robot at
-(0.533 m, -0.812 m, 0.431 m) in the world coordinate frame", and "to align the Kinect's
-coordinate frame with the world's, a rotation of pi/2 around x and a rotation of pi around y
-are needed": ``P_arm = Rot(x, pi/2) Rot(y, pi) T(dx, dy, dz) P_cam`` (eq. 48) and the same for
-velocities (eq. 49).
-
-How we read it (the text is ambiguous in two places):
-
-1. The camera frame there is the Kinect SDK's camera space (Fig. 25): x to the sensor's left,
-   y up, z forward. With it, ``R_world_kinect = Rot(x, pi/2) Rot(y, pi)`` has columns
-   x_k = -x_w, y_k = +z_w, z_k = +y_w: the sensor looks along +y_w (at the arm, from
-   y = -0.812 m) with its y axis up. Read literally in our optical frame (x right, y down), the
-   same matrix would make the image's "down" the world's up: an upside-down camera. So
-   ``T_world_cam`` (optical) = ``T_world_kinect @ T_kinect_cam`` with
-   ``R_kinect_cam = diag(-1, -1, 1)`` (rotation by pi about the optical axis), giving
-   x_cam = +x_w, y_cam = -z_w, z_cam = +y_w: upright, looking along +y_w. The optical axis is
-   the same in both readings; only the roll about it differs.
-2. Eq. 48 multiplies the rotation by ``T(dx, dy, dz)`` applied first, i.e.
-   ``R (P_cam + d)``; taken literally that puts the camera at ``-R d`` = (-0.533, 0.431,
-   -0.812) m, below the floor. The sentence before gives the camera's position in the world
-   frame, so we use ``P_world = R P_cam + d`` with ``d = (0.533, -0.812, 0.431)``. Velocities
-   rotate only (a translation does not act on a velocity): ``V_world = R V_cam`` (eq. 49).
-3. The depth range. The thesis gives the default range 0.8-4.0 m and the *near mode*,
-   0.4-3.5 m (Ch. III), and says the mounting "allows the Kinect to observe the whole working
-   volume". At the stated position the volume's depth runs from 0.54 m (its near face,
-   y = -0.27 m) to 1.08 m: in the default range its near half has no depth at all, and a
-   cup moving along y_w faster than about 2.7 m/s could not be seen and still be inside the
-   volume 0.1 s later - yet Table 7 lists interceptions at |v_y| = 3.5-4.6 m/s. Only the
-   near mode (:data:`KINECT_NEAR_DEPTH_RANGE_M`) fits both statements, so the lab's
-   ``kinect-intercept`` scenario uses it; ``kinect-intercept-default-range`` keeps 0.8-4.0 m.
+Mounting (Ch. III, Fig. 23, eqs. 48-49): :func:`thesis_T_world_kinect` and
+:func:`thesis_T_world_cam`, whose docstrings say how the two ambiguous points of the text are
+read. The depth range the lab uses: :data:`KINECT_NEAR_DEPTH_RANGE_M` (why: beside it).
 """
 
 from __future__ import annotations
@@ -74,6 +47,14 @@ KINECT_THESIS_DIST = (0.04810, -0.17419, -0.00076, -0.00098, 0.0)  # kc, OpenCV 
 KINECT_EXPOSURE_S = 0.0167  # s, RGB exposure (papers/004, Ch. II)
 KINECT_FRAME_RATE_HZ = 30.0  # fps (papers/004, Ch. IV)
 KINECT_DEPTH_RANGE_M = (0.8, 4.0)  # m (papers/004, Ch. III), default mode
+# The depth range. The thesis gives the default range 0.8-4.0 m and the *near mode*, 0.4-3.5 m
+# (Ch. III), and says the mounting "allows the Kinect to observe the whole working volume". At
+# the stated position the volume's depth runs from 0.54 m (its near face, y = -0.27 m) to
+# 1.08 m: in the default range its near half has no depth at all, and a cup moving along y_w
+# faster than about 2.7 m/s could not be seen and still be inside the volume 0.1 s later - yet
+# Table 7 lists interceptions at |v_y| = 3.5-4.6 m/s. Only the near mode fits both statements,
+# so the lab's ``kinect-intercept`` scenario uses it; ``kinect-intercept-default-range`` keeps
+# 0.8-4.0 m.
 KINECT_NEAR_DEPTH_RANGE_M = (0.4, 3.5)  # m (papers/004, Ch. III), near mode
 KINECT_DEPTH_NOISE_COEFF = 1.6e-3  # 1/m: sigma_z = coeff * z^2 (FACTS.md)
 KINECT_THESIS_POSITION_M = (0.533, -0.812, 0.431)  # camera origin in the world frame (Ch. III)
@@ -84,24 +65,69 @@ R_KINECT_CAM = np.diag([-1.0, -1.0, 1.0])
 
 def kinect_thesis_camera(with_distortion: bool = False) -> PinholeCamera:
     """The thesis' calibrated Kinect RGB camera, 640 x 480 (distortion ignored by default, as
-    in the thesis)."""
+    in the thesis).
+
+    >>> cam = kinect_thesis_camera()
+    >>> (cam.width, cam.height, cam.fx, cam.cy, cam.has_distortion)
+    (640, 480, 521.509, 234.552, False)
+    >>> kinect_thesis_camera(with_distortion=True).dist[:2]
+    (0.0481, -0.17419)
+    """
     dist = KINECT_THESIS_DIST if with_distortion else (0.0, 0.0, 0.0, 0.0, 0.0)
     return PinholeCamera(640, 480, KINECT_THESIS_FX, KINECT_THESIS_FY, KINECT_THESIS_CX, KINECT_THESIS_CY, dist)
 
 
 def kinect_depth_sigma_m(z_m: np.ndarray | float) -> np.ndarray | float:
-    """Standard deviation of the Kinect's depth noise at depth ``z_m`` (m): 1.6e-3 z^2 m."""
+    """Standard deviation of the Kinect's depth noise at depth ``z_m`` (m): 1.6e-3 z^2 m.
+
+    >>> float(kinect_depth_sigma_m(2.0))
+    0.0064
+    """
     return KINECT_DEPTH_NOISE_COEFF * np.asarray(z_m, dtype=float) ** 2
 
 
 def thesis_T_world_kinect(position_m=KINECT_THESIS_POSITION_M) -> np.ndarray:
     """Pose (4, 4) of the Kinect camera-space frame (x left, y up, z forward) in the world:
-    ``R = Rot(x, pi/2) Rot(y, pi)`` (eq. 48), origin at ``position_m`` (see module doc)."""
+    ``R = Rot(x, pi/2) Rot(y, pi)`` (eq. 48), origin at ``position_m``.
+
+    The thesis (Ch. III, Fig. 23): the camera is "mounted on the right side of the robot at
+    (0.533 m, -0.812 m, 0.431 m) in the world coordinate frame", and "to align the Kinect's
+    coordinate frame with the world's, a rotation of pi/2 around x and a rotation of pi around
+    y are needed": ``P_arm = Rot(x, pi/2) Rot(y, pi) T(dx, dy, dz) P_cam`` (eq. 48), and the
+    same for velocities (eq. 49).
+
+    Eq. 48 applies ``T(dx, dy, dz)`` first, i.e. ``R (P_cam + d)``; taken literally that puts
+    the camera at ``-R d`` = (-0.533, 0.431, -0.812) m, below the floor. The sentence before
+    gives the camera's position in the world frame, so this pose is ``P_world = R P_cam + d``
+    with ``d = (0.533, -0.812, 0.431)``. Velocities rotate only (a translation does not act on
+    a velocity): ``V_world = R V_cam`` (eq. 49).
+
+    >>> np.round(thesis_T_world_kinect(), 3) + 0.0
+    array([[-1.   ,  0.   ,  0.   ,  0.533],
+           [ 0.   ,  0.   ,  1.   , -0.812],
+           [ 0.   ,  1.   ,  0.   ,  0.431],
+           [ 0.   ,  0.   ,  0.   ,  1.   ]])
+    """
     return make_T(rotx(np.pi / 2.0) @ roty(np.pi), np.asarray(position_m, dtype=float))
 
 
 def thesis_T_world_cam(position_m=KINECT_THESIS_POSITION_M) -> np.ndarray:
     """Pose (4, 4) of the optical camera frame (x right, y down, z forward) in the world:
-    ``T_world_kinect @ T_kinect_cam`` (see module doc: the convention fixed for the optical
-    frame). Upright, looking along +y_w."""
+    ``T_world_kinect @ T_kinect_cam``. Upright, looking along +y_w.
+
+    The thesis' camera frame is the Kinect SDK's camera space (Fig. 25): x to the sensor's
+    left, y up, z forward. With it, ``R_world_kinect = Rot(x, pi/2) Rot(y, pi)`` has columns
+    x_k = -x_w, y_k = +z_w, z_k = +y_w: the sensor looks along +y_w (at the arm, from
+    y = -0.812 m) with its y axis up. Read literally in the optical frame (x right, y down),
+    the same matrix would make the image's "down" the world's up: an upside-down camera. So
+    ``R_kinect_cam = diag(-1, -1, 1)`` (:data:`R_KINECT_CAM`, a rotation by pi about the
+    optical axis), giving x_cam = +x_w, y_cam = -z_w, z_cam = +y_w. The optical axis is the
+    same in both readings; only the roll about it differs.
+
+    >>> np.round(thesis_T_world_cam(), 3) + 0.0
+    array([[ 1.   ,  0.   ,  0.   ,  0.533],
+           [ 0.   ,  0.   ,  1.   , -0.812],
+           [ 0.   , -1.   ,  0.   ,  0.431],
+           [ 0.   ,  0.   ,  0.   ,  1.   ]])
+    """
     return thesis_T_world_kinect(position_m) @ make_T(R_KINECT_CAM)

@@ -56,7 +56,15 @@ class PinholeCamera:
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_fovy(cls, width: int, height: int, fovy_deg: float) -> PinholeCamera:
-        """Camera with MuJoCo's intrinsics for a vertical field of view ``fovy_deg``."""
+        """Camera with MuJoCo's intrinsics for a vertical field of view ``fovy_deg``:
+        ``fx = fy = (H/2) / tan(fovy/2)``, principal point at the image centre ((W-1)/2, (H-1)/2).
+
+        >>> cam = PinholeCamera.from_fovy(640, 480, 60.0)
+        >>> round(cam.fx, 3), cam.cx, cam.cy
+        (415.692, 319.5, 239.5)
+        >>> round(cam.fovy_deg, 6)
+        60.0
+        """
         if not 0.0 < fovy_deg < 180.0:
             raise ConfigError(f"fovy_deg: expected a value in (0, 180) degrees, got {fovy_deg!r}")
         f = (height / 2.0) / math.tan(math.radians(fovy_deg) / 2.0)
@@ -88,7 +96,15 @@ class PinholeCamera:
 
     # ------------------------------------------------------------------ distortion
     def distort_xy(self, xy: np.ndarray) -> np.ndarray:
-        """Apply the lens distortion to normalised coordinates (N, 2) -> (N, 2)."""
+        """Apply the lens distortion (Brown-Conrady: radial k1, k2, k3 and tangential p1, p2, as
+        OpenCV) to normalised coordinates (N, 2) -> (N, 2).
+
+        >>> from vismanip.camera.kinect import kinect_thesis_camera
+        >>> cam = kinect_thesis_camera(with_distortion=True)
+        >>> np.round(cam.distort_xy([[0.2, -0.1], [-0.3, 0.25]]), 5)
+        array([[ 0.2003 , -0.10021],
+               [-0.3012 ,  0.25076]])
+        """
         xy = np.atleast_2d(np.asarray(xy, dtype=float))
         if not self.has_distortion:
             return xy.copy()
@@ -101,7 +117,14 @@ class PinholeCamera:
         return np.column_stack([xd, yd])
 
     def undistort_xy(self, xy_d: np.ndarray, iterations: int = 20) -> np.ndarray:
-        """Invert :meth:`distort_xy` by fixed-point iteration (as OpenCV's undistortPoints)."""
+        """Invert :meth:`distort_xy` by fixed-point iteration (as OpenCV's undistortPoints).
+
+        >>> from vismanip.camera.kinect import kinect_thesis_camera
+        >>> cam = kinect_thesis_camera(with_distortion=True)
+        >>> xy = np.array([[0.2, -0.1], [-0.3, 0.25]])
+        >>> bool(np.abs(cam.undistort_xy(cam.distort_xy(xy)) - xy).max() < 1e-12)
+        True
+        """
         xy_d = np.atleast_2d(np.asarray(xy_d, dtype=float))
         if not self.has_distortion:
             return xy_d.copy()
@@ -127,6 +150,17 @@ class PinholeCamera:
         Returns
         -------
         uv : (N, 2) or (2,) pixels; NaN for points with Z <= 0 (behind the camera).
+
+        Examples
+        --------
+        ``u = fx X / Z + cx``, ``v = fy Y / Z + cy`` (no distortion here):
+
+        >>> cam = PinholeCamera.from_fovy(640, 480, 60.0)
+        >>> np.round(cam.project([0.1, -0.05, 2.0]), 3)
+        array([340.285, 229.108])
+        >>> cam.project([[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]])
+        array([[319.5, 239.5],
+               [  nan,   nan]])
         """
         p = np.asarray(p_cam, dtype=float)
         single = p.ndim == 1
@@ -146,7 +180,15 @@ class PinholeCamera:
         return np.column_stack([self.fx * xy_d[:, 0] + self.cx, self.fy * xy_d[:, 1] + self.cy])
 
     def uv_to_xy(self, uv: np.ndarray) -> np.ndarray:
-        """Pixels (N, 2) or (2,) to normalised undistorted coordinates ``(X/Z, Y/Z)``."""
+        """Pixels (N, 2) or (2,) to normalised undistorted coordinates ``(X/Z, Y/Z)``; the
+        inverse of :meth:`xy_to_uv`.
+
+        >>> from vismanip.camera.kinect import kinect_thesis_camera
+        >>> cam = kinect_thesis_camera(with_distortion=True)
+        >>> np.round(cam.uv_to_xy(cam.xy_to_uv(np.array([[0.2, -0.1], [-0.3, 0.25]]))), 6)
+        array([[ 0.2 , -0.1 ],
+               [-0.3 ,  0.25]])
+        """
         uv = np.asarray(uv, dtype=float)
         single = uv.ndim == 1
         uv = np.atleast_2d(uv)
@@ -168,6 +210,17 @@ class PinholeCamera:
         Returns
         -------
         (N, 3) or (3,): points (m) when ``depth_m`` is given, else unit directions.
+
+        Examples
+        --------
+        The inverse of :meth:`project` at the point's depth:
+
+        >>> cam = PinholeCamera.from_fovy(640, 480, 60.0)
+        >>> uv = cam.project([0.1, -0.05, 2.0])
+        >>> np.round(cam.backproject(uv, depth_m=2.0), 6)
+        array([ 0.1 , -0.05,  2.  ])
+        >>> np.round(cam.backproject(uv), 4)
+        array([ 0.0499, -0.025 ,  0.9984])
         """
         uv = np.asarray(uv, dtype=float)
         single = uv.ndim == 1
@@ -180,7 +233,13 @@ class PinholeCamera:
         return out[0] if single else out
 
     def in_image(self, uv: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
-        """Boolean mask (N,) of pixels inside the image (at least ``margin_px`` from the border)."""
+        """Boolean mask (N,) of pixels inside the image (at least ``margin_px`` from the border);
+        False for NaN. Pixel (0, 0) covers [-0.5, 0.5]^2.
+
+        >>> cam = PinholeCamera.from_fovy(640, 480, 60.0)
+        >>> cam.in_image([[0.0, 0.0], [639.4, 479.4], [640.0, 10.0], [np.nan, 1.0]])
+        array([ True,  True, False, False])
+        """
         uv = np.atleast_2d(np.asarray(uv, dtype=float))
         with np.errstate(invalid="ignore"):
             return (
@@ -191,7 +250,13 @@ class PinholeCamera:
             )
 
     def scaled(self, factor: float) -> PinholeCamera:
-        """The same camera at ``factor`` times the resolution (e.g. 0.5 for half size)."""
+        """The same camera at ``factor`` times the resolution (e.g. 0.5 for half size); the
+        principal point scales about the image corner (-0.5, -0.5) of the pixel-centre convention.
+
+        >>> half = PinholeCamera.from_fovy(640, 480, 60.0).scaled(0.5)
+        >>> half.width, half.height, round(half.fx, 3), half.cx, half.cy
+        (320, 240, 207.846, 159.5, 119.5)
+        """
         w, h = round(self.width * factor), round(self.height * factor)
         return PinholeCamera(
             w, h, self.fx * factor, self.fy * factor,
