@@ -109,6 +109,15 @@ def parse_board(text: str) -> tuple[int, int]:
     Raises
     ------
     ValueError : when the text is not two integers >= 2 separated by ``x``.
+
+    Examples
+    --------
+    >>> parse_board("9x6")
+    (9, 6)
+    >>> parse_board("9 by 6")
+    Traceback (most recent call last):
+        ...
+    ValueError: board: expected COLSxROWS inner corners such as '9x6', got '9 by 6'
     """
     parts = str(text).lower().replace("×", "x").split("x")
     try:
@@ -145,6 +154,16 @@ def board_object_points(board: tuple[int, int], square_m: float) -> np.ndarray:
     -------
     (cols * rows, 3) points in the board frame, m: ``(i * square_m, j * square_m, 0)`` for row
     ``j``, column ``i``, in OpenCV's corner order (row by row).
+
+    Examples
+    --------
+    >>> board_object_points((3, 2), 0.025)
+    array([[0.   , 0.   , 0.   ],
+           [0.025, 0.   , 0.   ],
+           [0.05 , 0.   , 0.   ],
+           [0.   , 0.025, 0.   ],
+           [0.025, 0.025, 0.   ],
+           [0.05 , 0.025, 0.   ]])
     """
     cols, rows = _check_board(board)
     if not square_m > 0:
@@ -219,6 +238,20 @@ def find_chessboard_corners(
     -------
     (cols * rows, 2) corner pixels (row by row, OpenCV's order), or None when the board is not
     found.
+
+    Examples
+    --------
+    On a drawn board with 20 px squares and a one-square margin, the first inner corner is at
+    (20 + 20 - 0.5) px in u and v (see :func:`chessboard_image`):
+
+    >>> corners = find_chessboard_corners(chessboard_image((4, 3), 20), (4, 3))
+    >>> corners.shape
+    (12, 2)
+    >>> np.round(corners[:2], 1)
+    array([[39.5, 39.5],
+           [59.5, 39.5]])
+    >>> find_chessboard_corners(np.full((100, 100), 255, np.uint8), (4, 3)) is None
+    True
     """
     cols, rows = _check_board(board)
     if method not in _METHODS:
@@ -263,6 +296,22 @@ def calibrate_from_points(
     Returns
     -------
     CalibrationResult (``used``/``rejected`` index the given views; all are used).
+
+    Examples
+    --------
+    Four exact views of a 6x4 board recover the camera that took them:
+
+    >>> from vismanip.spatial import make_T, rotx, roty, transform_points
+    >>> cam = PinholeCamera(640, 480, 500.0, 500.0, 320.0, 240.0)
+    >>> board = board_object_points((6, 4), 0.03)
+    >>> poses = [make_T(rotx(a) @ roty(b), [-0.08, -0.05, 0.5])
+    ...          for a, b in [(0.3, 0.0), (-0.3, 0.2), (0.1, -0.4), (0.0, 0.3)]]
+    >>> res = calibrate_from_points([board] * 4, [cam.project(transform_points(T, board)) for T in poses],
+    ...                             (640, 480), zero_tangent_dist=True, fix_k3=True)
+    >>> res.success, [round(float(x), 1) for x in (res.camera.fx, res.camera.fy, res.camera.cx, res.camera.cy)]
+    (True, [500.0, 500.0, 320.0, 240.0])
+    >>> calibrate_from_points([board] * 2, [cam.project(transform_points(T, board)) for T in poses[:2]], (640, 480)).reason
+    'need at least 3 views with a detected board, got 2'
     """
     if len(object_points) != len(image_points):
         raise ValueError(
