@@ -11,7 +11,7 @@ from typing import Any, ClassVar, Sequence
 import numpy as np
 
 from ...estimation.ballistics import BallisticModel
-from ...planning.polynomial import quintic
+from ...planning.polynomial import Quintic, quintic
 from ...planning.toss import TossPlan, plan_toss, plan_toss_drag
 from ...robot.kinematics import fk, jacobian
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
@@ -47,7 +47,7 @@ class TossState:
     estimate: CupEstimate | None = None
     cup_target_world: np.ndarray | None = None
     plan: TossPlan | None = None
-    approach: Any = None
+    approach: Quintic | None = None
     t_throw0: float = math.inf
     t_open: float = math.inf
     q_hold: np.ndarray | None = None
