@@ -191,7 +191,9 @@ def test_failures_and_config_errors(throw):
         BallisticFitConfig(linear_weighting="x")
     with pytest.raises(TypeError, match="expected a BallisticFitConfig"):
         fit_rays(obs, throw.model, {"fit_drag": True})
-    nope = BallisticEstimate(np.zeros(3), np.zeros(3), 0.0, 0.0, np.zeros(3), np.eye(6), False, "bad")
+    nope = BallisticEstimate(
+        p0=np.zeros(3), v0=np.zeros(3), t0_s=0.0, drag_k=0.0, gravity=np.zeros(3), covariance=np.eye(6), success=False, reason="bad"
+    )
     assert not nope.predict_at(1.0).success
 
 

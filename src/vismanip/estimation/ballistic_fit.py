@@ -16,7 +16,7 @@ squared reprojection errors; each residual is divided by its noise ``sigma_xy,k`
 minimum is the maximum-likelihood estimate under Gaussian centroid noise. Solved with SciPy's
 Levenberg-Marquardt (``scipy.optimize.least_squares``).
 
-Beyond the lecture (issue 3):
+Beyond the lecture (additions, each an option):
 
 - the drag constant ``k`` can be estimated too (``fit_drag``);
 - the ball's apparent angular radius ``alpha_k`` with a known ball radius ``R`` is a range
@@ -132,7 +132,9 @@ class CatchPointPrediction:
 
 def _no_prediction(reason: str) -> CatchPointPrediction:
     nan3 = np.full(3, np.nan)
-    return CatchPointPrediction(False, reason, float("nan"), nan3, nan3.copy(), np.full((3, 3), np.nan), float("nan"))
+    return CatchPointPrediction(
+        success=False, reason=reason, t_s=float("nan"), p=nan3, v=nan3.copy(), cov_p=np.full((3, 3), np.nan), var_t_s=float("nan")
+    )
 
 
 @dataclass(frozen=True)
@@ -216,7 +218,9 @@ class BallisticEstimate:
             return _no_prediction(f"no estimate: {self.reason}")
         fs = self._flight(np.array([float(t_s)]))
         J = fs.dp[0][:, : self.n_params]
-        return CatchPointPrediction(True, "", float(t_s), fs.p[0], fs.v[0], J @ self.covariance @ J.T, 0.0)
+        return CatchPointPrediction(
+            success=True, reason="", t_s=float(t_s), p=fs.p[0], v=fs.v[0], cov_p=J @ self.covariance @ J.T, var_t_s=0.0
+        )
 
     def predict_plane_crossing(
         self,
@@ -277,7 +281,9 @@ class BallisticEstimate:
             return _no_prediction("the ball grazes the plane (velocity parallel to it)")
         Jt = -(n @ J) / nv  # (n_params,)
         Jp = J + np.outer(v, Jt)
-        return CatchPointPrediction(True, "", t, p, v, Jp @ self.covariance @ Jp.T, float(Jt @ self.covariance @ Jt))
+        return CatchPointPrediction(
+            success=True, reason="", t_s=t, p=p, v=v, cov_p=Jp @ self.covariance @ Jp.T, var_t_s=float(Jt @ self.covariance @ Jt)
+        )
 
 
 # ---------------------------------------------------------------------------------- problems
@@ -423,17 +429,50 @@ def _initial_x(p0, v0, k: float, fit_drag: bool) -> np.ndarray:
     return np.r_[x, [k]] if fit_drag else x
 
 
+def _not_started(
+    problem: _Problem, p0: np.ndarray, v0: np.ndarray, drag_k: float, reason: str, n_obs: int, linear
+) -> BallisticEstimate:
+    """The failed estimate of a fit that could not start (``reason``), at its start values."""
+    return BallisticEstimate(
+        p0=p0,
+        v0=v0,
+        t0_s=problem.t0,
+        drag_k=drag_k,
+        gravity=problem.g,
+        covariance=np.full((problem.n_params,) * 2, np.nan),
+        success=False,
+        reason=reason,
+        n_obs=n_obs,
+        fit_drag=problem.fit_drag,
+        step_s=problem.step_s,
+        linear=linear,
+    )
+
+
+def _gauss_newton_covariance(J: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Gauss-Newton covariance ``(J^T W J)^-1`` of the whitened problem (residuals divided by
+    sigma; ``J`` (m, n) its Jacobian), inverted after scaling to unit diagonal so that the
+    singularity test is unit-free; the pseudo-inverse and True when it is singular."""
+    JtJ = J.T @ J
+    dsc = np.sqrt(np.diag(JtJ))
+    singular = bool(np.any(~np.isfinite(dsc)) or np.any(dsc == 0))
+    if not singular:
+        In = JtJ / np.outer(dsc, dsc)
+        singular = bool(np.linalg.cond(In) > 1e14)
+    if singular:
+        return np.linalg.pinv(JtJ), True
+    return np.linalg.inv(In) / np.outer(dsc, dsc), False
+
+
 def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs: int, linear) -> BallisticEstimate:
     g = problem.g
     if not np.all(np.isfinite(x0)):
-        return BallisticEstimate(np.full(3, np.nan), np.full(3, np.nan), problem.t0, problem.k_fixed, g,
-                                 np.full((problem.n_params,) * 2, np.nan), False, "initial estimate is not finite",
-                                 n_obs=n_obs, fit_drag=problem.fit_drag, step_s=problem.step_s, linear=linear)
+        nan3 = np.full(3, np.nan)
+        return _not_started(problem, nan3, np.full(3, np.nan), problem.k_fixed, "initial estimate is not finite", n_obs, linear)
     m = len(problem.fun(x0))
     if m < problem.n_params:
-        return BallisticEstimate(x0[:3], x0[3:6], problem.t0, problem._k(x0), g, np.full((problem.n_params,) * 2, np.nan),
-                                 False, f"need at least {problem.n_params} residuals, got {m}", n_obs=n_obs,
-                                 fit_drag=problem.fit_drag, step_s=problem.step_s, linear=linear)
+        why = f"need at least {problem.n_params} residuals, got {m}"
+        return _not_started(problem, x0[:3], x0[3:6], problem._k(x0), why, n_obs, linear)
     sol = least_squares(
         problem.fun, x0, jac=problem.jac, method="lm", x_scale="jac",
         ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev,
@@ -452,20 +491,9 @@ def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs:
     else:
         reason = ""
     dof = m - problem.n_params
-    # Gauss-Newton covariance (J^T W J)^-1 of the whitened problem (residuals divided by sigma)
-    # (inverted after scaling to unit diagonal, so that the singularity test is unit-free)
-    JtJ = J.T @ J
-    dsc = np.sqrt(np.diag(JtJ))
-    singular = bool(np.any(~np.isfinite(dsc)) or np.any(dsc == 0))
-    if not singular:
-        In = JtJ / np.outer(dsc, dsc)
-        singular = bool(np.linalg.cond(In) > 1e14)
-    if singular:
-        cov = np.linalg.pinv(JtJ)
-        if success:
-            success, reason = False, "singular information matrix: the trajectory is not observable from these data"
-    else:
-        cov = np.linalg.inv(In) / np.outer(dsc, dsc)
+    cov, singular = _gauss_newton_covariance(J)
+    if singular and success:
+        success, reason = False, "singular information matrix: the trajectory is not observable from these data"
     scaled = not problem.noise_known
     if scaled:
         cov = cov * (float(r @ r) / dof if dof > 0 else float("nan"))
@@ -476,9 +504,25 @@ def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs:
     if not success:
         log.debug("ballistic fit failed: %s", reason)
     return BallisticEstimate(
-        x[:3].copy(), x[3:6].copy(), problem.t0, problem._k(x), g, cov, success, reason, rms, rms_a,
-        n_obs, int(sol.nfev), problem.fit_drag, scaled, problem.step_s, linear, converged,
-        float(r @ r), int(dof),
+        p0=x[:3].copy(),
+        v0=x[3:6].copy(),
+        t0_s=problem.t0,
+        drag_k=problem._k(x),
+        gravity=g,
+        covariance=cov,
+        success=success,
+        reason=reason,
+        residual_rms=rms,
+        radius_rms_rad=rms_a,
+        n_obs=n_obs,
+        nfev=int(sol.nfev),
+        fit_drag=problem.fit_drag,
+        covariance_scaled=scaled,
+        step_s=problem.step_s,
+        linear=linear,
+        converged=converged,
+        chi2=float(r @ r),
+        dof=int(dof),
     )
 
 
@@ -540,9 +584,20 @@ def refine_points(
 
 def _from_linear_failure(lin: LinearBallisticFit, model: BallisticModel, config: BallisticFitConfig, n: int) -> BallisticEstimate:
     npar = 7 if config.fit_drag else 6
-    return BallisticEstimate(lin.p0, lin.v0, lin.t0_s, model.drag_k, np.asarray(model.gravity, dtype=float),
-                             np.full((npar, npar), np.nan), False, f"linear start failed: {lin.reason}", n_obs=n,
-                             fit_drag=config.fit_drag, step_s=config.step_s, linear=lin)
+    return BallisticEstimate(
+        p0=lin.p0,
+        v0=lin.v0,
+        t0_s=lin.t0_s,
+        drag_k=model.drag_k,
+        gravity=np.asarray(model.gravity, dtype=float),
+        covariance=np.full((npar, npar), np.nan),
+        success=False,
+        reason=f"linear start failed: {lin.reason}",
+        n_obs=n,
+        fit_drag=config.fit_drag,
+        step_s=config.step_s,
+        linear=lin,
+    )
 
 
 def fit_rays(

@@ -1,6 +1,7 @@
 """Cramér-Rao bound of the catch-point error of a monocular ball catcher.
 
-The physical limit of issue 3: with Gaussian noise on the measured centroid (and, optionally,
+The physical limit of the monocular ball catcher of lecture 000 ("3D Monocular Robotic Ball
+Catching"; slide 15/54 moves the camera "along significant baseline"): with Gaussian noise on the measured centroid (and, optionally,
 on the apparent radius) the covariance of any unbiased estimator of ``θ = (p0, v0[, k])`` is
 bounded below by the inverse Fisher information of the measurement model (Cramér-Rao)::
 
@@ -179,13 +180,7 @@ def catch_point_crb(
     CatchPointBound
     """
     model = BallisticModel() if model is None else model
-    if not sigma_px > 0:
-        raise ValueError(f"catch_point_crb: sigma_px must be > 0 px, got {sigma_px!r}")
-    use_radius = ball_radius_m is not None and sigma_radius_px is not None
-    if (ball_radius_m is None) != (sigma_radius_px is None):
-        raise ValueError("catch_point_crb: give both ball_radius_m and sigma_radius_px, or neither")
-    if use_radius and not sigma_radius_px > 0:
-        raise ValueError(f"catch_point_crb: sigma_radius_px must be > 0 px, got {sigma_radius_px!r}")
+    use_radius = _uses_radius(sigma_px, ball_radius_m, sigma_radius_px)
     t = np.asarray(frame_times_s, dtype=float).reshape(-1)
     order = np.argsort(t, kind="stable")
     t = t[order]
@@ -207,11 +202,39 @@ def catch_point_crb(
     info[~used] = 0.0
     cum = np.cumsum(info, axis=0)
     N = len(t)
+    cov_p, bound = _catch_point_bounds(cum, J_a)
+    return CatchPointBound(
+        t_s=t,
+        bound_m=bound,
+        cov_p=cov_p,
+        t_arrival_s=float(t_arrival_s),
+        p_arrival=fs.p[-1].copy(),
+        used=used,
+        fisher=cum[-1] if N else np.zeros((n_par, n_par)),
+    )
+
+
+def _uses_radius(sigma_px: float, ball_radius_m: float | None, sigma_radius_px: float | None) -> bool:
+    """Checks the noise arguments of :func:`catch_point_crb`; whether the radius is measured."""
+    if not sigma_px > 0:
+        raise ValueError(f"catch_point_crb: sigma_px must be > 0 px, got {sigma_px!r}")
+    use_radius = ball_radius_m is not None and sigma_radius_px is not None
+    if (ball_radius_m is None) != (sigma_radius_px is None):
+        raise ValueError("catch_point_crb: give both ball_radius_m and sigma_radius_px, or neither")
+    if use_radius and not sigma_radius_px > 0:
+        raise ValueError(f"catch_point_crb: sigma_radius_px must be > 0 px, got {sigma_radius_px!r}")
+    return use_radius
+
+
+def _catch_point_bounds(cum: np.ndarray, J_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``C_n = J_a I_n^-1 J_a^T`` (N, 3, 3) and ``sqrt(trace(C_n))`` (N,) for the cumulative
+    information ``I_n`` (N, n, n); inf while ``I_n`` is singular (a scale-invariant test on the
+    information normalised to unit diagonal)."""
+    N = len(cum)
     cov_p = np.full((N, 3, 3), np.inf)
     bound = np.full(N, np.inf)
     for i in range(N):
         Ii = cum[i]
-        # scale-invariant singularity test on the normalised information
         dsc = np.sqrt(np.diag(Ii))
         if np.any(dsc == 0):
             continue
@@ -222,4 +245,4 @@ def catch_point_crb(
         cp = J_a @ C @ J_a.T
         cov_p[i] = cp
         bound[i] = float(np.sqrt(max(0.0, np.trace(cp))))
-    return CatchPointBound(t, bound, cov_p, float(t_arrival_s), fs.p[-1].copy(), used, cum[-1] if N else np.zeros((n_par, n_par)))
+    return cov_p, bound

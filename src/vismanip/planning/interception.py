@@ -277,6 +277,61 @@ class InterceptionPlan:
         return self.trajectory is not None and bool(np.all(self.trajectory.arrival_s <= self.deadline_s + 1e-9))
 
 
+def _interception_inputs(
+    spec: RobotSpec, q_now, qd_now, p_target_world, time_to_target_s: float, accel: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The checked inputs of :func:`plan_interception`: q0 (n,), v0 (n,), p_w (3,), t."""
+    check_positive("time_to_target_s", time_to_target_s)
+    if accel not in ("thesis", "arrive", "limit"):
+        raise ValueError(f"plan_interception: accel must be 'thesis', 'arrive' or 'limit', got {accel!r}")
+    q0 = np.asarray(q_now, dtype=float)
+    if q0.shape != (spec.n,):
+        raise ValueError(f"plan_interception: expected q_now of shape ({spec.n},), got {q0.shape}")
+    v0 = np.zeros(spec.n) if qd_now is None else np.asarray(qd_now, dtype=float)
+    if v0.shape != (spec.n,):
+        raise ValueError(f"plan_interception: expected qd_now of shape ({spec.n},), got {v0.shape}")
+    p_w = np.asarray(p_target_world, dtype=float)
+    if p_w.shape != (3,):
+        raise ValueError(f"plan_interception: expected p_target_world of shape (3,), got {p_w.shape}")
+    return q0, v0, p_w, float(time_to_target_s)
+
+
+def _block_accelerations(
+    spec: RobotSpec, q0: np.ndarray, q_t: np.ndarray, t: float, accel: str, min_accel: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The sigmoid blocks' accelerations (n,): eq. 45's ``2 dtheta / t^2`` for the first three
+    joints (the wrist is held, after eq. 44), the one ``accel`` asks for, and that one after
+    the acceleration saturation block (with ``min_accel`` as its floor); with which joints
+    the saturation clipped."""
+    qdd45 = np.zeros(spec.n)
+    qdd45[:3] = thesis_joint_accelerations(q0[:3], q_t[:3], t)
+    if accel == "thesis":
+        a_req = np.abs(qdd45)
+    elif accel == "arrive":
+        a_req = 2.0 * np.abs(qdd45)
+    else:
+        a_req = spec.qdd_max.copy()
+    a_used = np.minimum(np.maximum(a_req, min_accel), spec.qdd_max)
+    sat_acc = a_req > spec.qdd_max
+    return qdd45, a_used, sat_acc
+
+
+def _plan_failures(spec: RobotSpec, ik: CrsIKResult, traj: JointTrajectory, t: float) -> list[str]:
+    """Why a plan does not intercept: its target was clipped into the joint ranges, or joints
+    arrive after the deadline ``t`` (s); empty when it does."""
+    reasons = []
+    if not ik.success:
+        reasons.append(ik.reason.replace("outside joint range:", "outside joint range (clipped):"))
+    late = np.nonzero(traj.arrival_s > t + 1e-9)[0]
+    if late.size:
+        reasons.append(
+            "too late: "
+            + ", ".join(f"{spec.joints[i].name} arrives at {traj.arrival_s[i]:.3f} s" for i in late)
+            + f" > {t:.3f} s"
+        )
+    return reasons
+
+
 def plan_interception(
     spec: RobotSpec,
     q_now: np.ndarray,
@@ -308,47 +363,24 @@ def plan_interception(
     T_world_base : (4, 4) the arm's base in the world (default identity: the thesis' world
         frame is the robot's base).
     """
-    check_positive("time_to_target_s", time_to_target_s)
-    if accel not in ("thesis", "arrive", "limit"):
-        raise ValueError(f"plan_interception: accel must be 'thesis', 'arrive' or 'limit', got {accel!r}")
-    q0 = np.asarray(q_now, dtype=float)
-    if q0.shape != (spec.n,):
-        raise ValueError(f"plan_interception: expected q_now of shape ({spec.n},), got {q0.shape}")
-    v0 = np.zeros(spec.n) if qd_now is None else np.asarray(qd_now, dtype=float)
-    if v0.shape != (spec.n,):
-        raise ValueError(f"plan_interception: expected qd_now of shape ({spec.n},), got {v0.shape}")
-    p_w = np.asarray(p_target_world, dtype=float)
-    if p_w.shape != (3,):
-        raise ValueError(f"plan_interception: expected p_target_world of shape (3,), got {p_w.shape}")
-    t = float(time_to_target_s)
+    q0, v0, p_w, t = _interception_inputs(spec, q_now, qd_now, p_target_world, time_to_target_s, accel)
     if working_volume is not None and not working_volume.contains(p_w):
         return InterceptionPlan(
-            False,
-            f"outside the working volume: predicted point {np.round(p_w, 3).tolist()} m, box "
+            success=False,
+            reason=f"outside the working volume: predicted point {np.round(p_w, 3).tolist()} m, box "
             f"{np.round(working_volume.lower, 3).tolist()} .. {np.round(working_volume.upper, 3).tolist()} m",
-            p_w,
+            p_target_world=p_w,
             deadline_s=t,
         )
     T_wb = np.eye(4) if T_world_base is None else np.asarray(T_world_base, dtype=float)
     p_b = np.linalg.solve(T_wb, np.append(p_w, 1.0))[:3]
     ik = crs_ik_position(p_b, q4=q0[3], q5=q0[4], spec=spec, elbow=elbow, check_limits=True)
     if not np.all(np.isfinite(ik.q)):
-        return InterceptionPlan(False, ik.reason, p_w, ik=ik, deadline_s=t)
+        return InterceptionPlan(success=False, reason=ik.reason, p_target_world=p_w, ik=ik, deadline_s=t)
     # saturation block, position (Fig. 29): clip the target into the joint ranges
     q_t = spec.clip_q(ik.q)
     sat_pos = np.abs(q_t - ik.q) > 1e-12
-    # eq. 45 for the first three joints; the wrist is held (after eq. 44)
-    qdd45 = np.zeros(spec.n)
-    qdd45[:3] = thesis_joint_accelerations(q0[:3], q_t[:3], t)
-    if accel == "thesis":
-        a_req = np.abs(qdd45)
-    elif accel == "arrive":
-        a_req = 2.0 * np.abs(qdd45)
-    else:
-        a_req = spec.qdd_max.copy()
-    # saturation block, acceleration
-    a_used = np.minimum(np.maximum(a_req, min_accel), spec.qdd_max)
-    sat_acc = a_req > spec.qdd_max
+    qdd45, a_used, sat_acc = _block_accelerations(spec, q0, q_t, t, accel, min_accel)
     profiles = tuple(
         SigmoidProfile.plan(q0[i], v0[i], q_t[i], spec.qd_max[i], a_used[i]) for i in range(spec.n)
     )
@@ -357,16 +389,7 @@ def plan_interception(
     q_at = traj.sample(t0_s + t)[0]
     p_ee = (T_wb @ fk(spec, q_at))[:3, 3]
     miss = float(np.linalg.norm(p_ee - p_w))
-    reasons = []
-    if not ik.success:
-        reasons.append(ik.reason.replace("outside joint range:", "outside joint range (clipped):"))
-    late = np.nonzero(traj.arrival_s > t + 1e-9)[0]
-    if late.size:
-        reasons.append(
-            "too late: "
-            + ", ".join(f"{spec.joints[i].name} arrives at {traj.arrival_s[i]:.3f} s" for i in late)
-            + f" > {t:.3f} s"
-        )
+    reasons = _plan_failures(spec, ik, traj, t)
     return InterceptionPlan(
         success=not reasons,
         reason="ok" if not reasons else "; ".join(reasons),
@@ -469,13 +492,23 @@ def earliest_rendezvous(
         n_ok += 1
         late = (t_now_s + arrival + slack_s) - float(t)
         if late <= 0.0:
-            return Rendezvous(True, "ok", float(t), p_w, q_t, arrival, n_ok)
+            return Rendezvous(success=True, reason="ok", t_s=float(t), p_world=p_w, q_target=q_t, arrival_s=arrival, candidates=n_ok)
         if best is None or late < best[0]:
             best = (late, float(t), p_w, q_t, arrival)
     if best is None:
-        return Rendezvous(False, "no predicted point inside the volume and in reach", float("nan"), np.full(3, np.nan), None, float("nan"), 0)
+        return Rendezvous(
+            success=False,
+            reason="no predicted point inside the volume and in reach",
+            t_s=float("nan"),
+            p_world=np.full(3, np.nan),
+            q_target=None,
+            arrival_s=float("nan"),
+            candidates=0,
+        )
     late, t, p_w, q_t, arrival = best
-    return Rendezvous(False, f"late by {late:.3f} s at best", t, p_w, q_t, arrival, n_ok)
+    return Rendezvous(
+        success=False, reason=f"late by {late:.3f} s at best", t_s=t, p_world=p_w, q_target=q_t, arrival_s=arrival, candidates=n_ok
+    )
 
 
 # ---------------------------------------------------------------------------- Ch. IV volumes
