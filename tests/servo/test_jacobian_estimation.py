@@ -247,7 +247,7 @@ def _case2_error(seed, noise_px, rho):
 
 
 def test_case2_jacobian_after_one_second_of_excitation():
-    """The issue's criterion (relative Frobenius error after the 1 s excitation), on exact kinematics:
+    """Case 2 of papers/002 (Sec. III): the relative Frobenius error of J after the 1 s excitation, on exact kinematics:
     the only error sources are the nonlinearity of f over the excitation and the pixel noise."""
     errs = {noise: [_case2_error(s, noise, 0.95) for s in range(10)] for noise in (0.0, 0.1, 0.3)}
     assert np.median(errs[0.0]) < 0.05, errs[0.0]

@@ -52,7 +52,7 @@ class JacobianRLSConfig:
     initial_w : W(0) = initial_w * I, 1/rad^2: the confidence in the initial guess J(0)
         (large: the first samples overwrite it).
     gain_form : "standard" (W(k-1) in eq. 8: exact exponentially weighted least squares) or
-        "as_printed" (W(k) in eq. 8, as the text prints it). See the module docstring.
+        "as_printed" (W(k) in eq. 8, as the text prints it). See :func:`rls_step`.
     min_dtheta_norm : updates with ``|Delta_theta| < min_dtheta_norm`` (rad) are skipped; 0
         to update on every sample.
     max_trace : W is scaled down to this trace (1/rad^2) if it grows above it; inf to never.
@@ -125,7 +125,7 @@ def rls_step(
     dtheta : (n,) Delta_theta(k), rad.
     du : (m,) Delta_u(k), px.
     rho : forgetting factor in (0, 1].
-    gain_form : which W enters eq. 8 (see the module docstring).
+    gain_form : which W enters eq. 8 (see above).
 
     Returns
     -------
