@@ -157,7 +157,7 @@ def test_a_blob_cut_by_the_self_filter_waits_for_the_next_frame(arm_depth_m, usa
     raw = _spheres_depth(cam, [(cup_c, cup_r), (arm_c, arm_r)])
     bg = np.full_like(raw, 3.0)
     sk = BlurInterceptor()
-    sk.min_depth, sk.max_depth, sk.bg = 0.4, 3.5, bg
+    sk.min_depth, sk.max_depth, sk.state.bg = 0.4, 3.5, bg
     front = raw < bg - sk.config.background_margin_m
     arm = self_filter_mask(raw, cam, np.eye(4), [(arm_c, arm_c, arm_r)], 0.04, candidates=front)
     assert (arm & front).any()

@@ -24,7 +24,7 @@ from ...robot.models.crs_catalyst5 import WorkingVolume, crs_working_volume
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ...spatial import inv_T
 from ...vision.depth_blobs import DepthBlob, detect_depth_blob, pixel_to_camera
-from ...vision.motion_blur import BlurConfig, BlurVelocity, blur_velocity, refine_with_second_depth
+from ...vision.motion_blur import BlurConfig, BlurFailure, BlurVelocity, blur_velocity, refine_with_second_depth
 from ..options import apply_options
 from .config import InterceptSkillConfig, lab_blur_config
 from .perception import Detection, arm_capsules, arm_pixels, blob_is_whole, detector_background, update_background
@@ -59,15 +59,6 @@ class _Interceptor:
         self.config = apply_options(self.name, config or InterceptSkillConfig(), overrides)
         self._blur_override = blur
         self.state = InterceptState()
-
-    @property
-    def bg(self) -> np.ndarray | None:
-        """The depth background, ``state.bg`` (H, W), m."""
-        return self.state.bg
-
-    @bg.setter
-    def bg(self, value: np.ndarray | None) -> None:
-        self.state.bg = value
 
     # ------------------------------------------------------------------ setup
     def reset(self, context: SkillContext) -> None:
@@ -429,7 +420,7 @@ class BlurInterceptor(_Interceptor):
             blob = replace(blob, z_m=d.z_m, p_cam=d.p_cam)
         bg_rgb = self.state.bg_rgb if self.config.rgb_background else None
         bv = blur_velocity(f.rgb, f.depth_m, blob, self.K, self.exposure_s, self.blur_cfg, rng=self.rng, background_rgb=bg_rgb)
-        if not bv.success and self.blur_cfg.theta_mode != "zero" and ("eq. 15" in bv.reason or "eq. 17" in bv.reason):
+        if not bv.success and self.blur_cfg.theta_mode != "zero" and bv.failure in (BlurFailure.NO_ANGLE, BlurFailure.NO_SPEED):
             # no angle fits the depth difference (it is the object's shape, not its
             # motion): the motion is taken parallel to the image plane (eq. 22's case)
             self.state.theta_fallback = True
