@@ -335,6 +335,22 @@ def _cone_failure(reason: str, axis: np.ndarray, alpha: float, inliers: np.ndarr
     return ConeFit(success=False, reason=reason, axis=axis, alpha=alpha, inliers=inliers, residual_px=residual_px, rms_px=math.nan)
 
 
+def _solve3(A: np.ndarray, bvec: np.ndarray) -> np.ndarray | None:
+    """``A^-1 b`` for a 3 x 3 system by Cramer's rule on Python floats (np.linalg.solve's
+    overhead dominates at this size); None when singular."""
+    (a, b_, c), (d, e, f), (g, h, k) = A.tolist()
+    r0, r1, r2 = bvec.tolist()
+    co0, co1, co2 = e * k - f * h, f * g - d * k, d * h - e * g
+    det = a * co0 + b_ * co1 + c * co2
+    if not abs(det) > 1e-300:
+        return None
+    return np.array([
+        r0 * co0 + b_ * (f * r2 - r1 * k) + c * (r1 * h - e * r2),
+        a * (r1 * k - f * r2) + r0 * co1 + c * (d * r2 - r1 * g),
+        a * (e * r2 - r1 * h) + b_ * (r1 * g - d * r2) + r0 * co2,
+    ]) / det
+
+
 def fit_sphere_cone(
     xy: np.ndarray, f_px: float, tukey_c_px: float = 2.0, iterations: int = 8, w0: np.ndarray | None = None
 ) -> ConeFit:
@@ -384,18 +400,9 @@ def fit_sphere_cone(
         Rw = R * w[:, None]
         A = Rw.T @ R
         bvec = Rw.sum(axis=0)
-        # 3 x 3 solve by Cramer's rule on Python floats (np.linalg.solve's overhead dominates)
-        (a, b_, c), (d, e, f), (g, h, k) = A.tolist()
-        r0, r1, r2 = bvec.tolist()
-        co0, co1, co2 = e * k - f * h, f * g - d * k, d * h - e * g
-        det = a * co0 + b_ * co1 + c * co2
-        if not abs(det) > 1e-300:
+        sol = _solve3(A, bvec)
+        if sol is None:
             return _cone_failure("degenerate outline (no cone fits)", axis, alpha, np.zeros(n, bool), res)
-        sol = np.array([
-            r0 * co0 + b_ * (f * r2 - r1 * k) + c * (r1 * h - e * r2),
-            a * (r1 * k - f * r2) + r0 * co1 + c * (d * r2 - r1 * g),
-            a * (e * r2 - r1 * h) + b_ * (r1 * g - d * r2) + r0 * co2,
-        ]) / det
         nw = math.sqrt(float(sol @ sol))
         if not math.isfinite(nw) or nw < 1.0:
             return _cone_failure("degenerate outline (no cone fits)", np.full(3, np.nan), math.nan, np.zeros(n, bool), res)

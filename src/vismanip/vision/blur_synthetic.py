@@ -91,6 +91,13 @@ def render_blurred_object(
     depth_fraction : when in the exposure the depth image is taken.
     depth_noise_coeff : sigma_z = coeff z^2 (1/m); 0 for exact depth.
     rgb_noise_sigma : Gaussian pixel noise, grey levels.
+
+    An 8 cm disc 2 m away moving at 3 m/s across a 100 px focal length for 20 ms: 3 px of blur.
+
+    >>> cam = PinholeCamera(80, 60, 100.0, 100.0, 39.5, 29.5)
+    >>> fr = render_blurred_object(cam, [0.0, 0.0, 2.0], [3.0, 0.0, 0.0], 0.02, subframes=4, supersample=2)
+    >>> np.round(fr.blur_px, 3).tolist(), fr.rgb.shape, float(fr.depth_m[30, 40])
+    ([3.0, 0.0], (60, 80, 3), 2.0)
     """
     if shape not in ("disc", "box"):
         raise ValueError(f"render_blurred_object: shape must be 'disc' or 'box', got {shape!r}")
@@ -101,22 +108,66 @@ def render_blurred_object(
     rng = np.random.default_rng(0) if rng is None else rng
     p_mid = np.asarray(p_cam_mid, dtype=float)
     v = np.asarray(v_cam, dtype=float)
-    H, W = camera.height, camera.width
     T = float(exposure_s)
     times = [-T / 2 + (j + 0.5) * T / subframes for j in range(subframes)]
+    states = [_image_state(camera, p_mid + v * t, shape, size_m) for t in times]
+    cover = _coverage(camera, states, shape, box_angle_rad, supersample)
+    obj = np.asarray(object_rgb, dtype=float)
+    bg = np.asarray(background_rgb, dtype=float)
+    img = bg[None, None, :] * (1.0 - cover[:, :, None]) + obj[None, None, :] * cover[:, :, None]
+    if rgb_noise_sigma > 0:
+        img = img + rng.normal(0.0, rgb_noise_sigma, img.shape)
+    rgb = np.clip(np.rint(img), 0, 255).astype(np.uint8)
+    # the depth image, once, without blur, at the exposure fraction depth_fraction
+    t_d = (depth_fraction - 0.5) * T
+    st_d = _image_state(camera, p_mid + v * t_d, shape, size_m)
+    H, W = camera.height, camera.width
+    vv, uu = np.mgrid[0:H, 0:W]
+    ins = _inside(shape, uu - st_d.u, vv - st_d.v, st_d.half_u, st_d.half_v, box_angle_rad)
+    depth = np.full((H, W), float(background_depth_m))
+    depth[ins] = st_d.p[2]
+    if depth_noise_coeff > 0:
+        depth = depth + rng.normal(0.0, 1.0, depth.shape) * depth_noise_coeff * depth**2
+    lo, hi = depth_range_m
+    depth[(depth < lo) | (depth > hi)] = np.nan
+    # ``blur_px`` is the full exposure's (the K renders span (K - 1) / K of it)
+    p_start, p_end = p_mid - v * T / 2, p_mid + v * T / 2
+    blur = np.array(
+        [
+            camera.fx * (p_end[0] / p_end[2] - p_start[0] / p_start[2]),
+            camera.fy * (p_end[1] / p_end[2] - p_start[1] / p_start[2]),
+        ]
+    )
+    return SyntheticBlurFrame(rgb=rgb, depth_m=depth.astype(np.float32), p_cam_mid=p_mid, v_cam=v, blur_px=blur, p_cam_depth=st_d.p)
 
-    def image_state(t: float):
-        p = p_mid + v * t
-        u = camera.fx * p[0] / p[2] + camera.cx
-        w = camera.fy * p[1] / p[2] + camera.cy
-        half_u = camera.fx * 0.5 * size_m[0] / p[2]
-        half_v = camera.fy * 0.5 * (size_m[0] if shape == "disc" else size_m[1]) / p[2]
-        return p, u, w, half_u, half_v
 
-    states = [image_state(t) for t in times]
-    reach = max(max(s[3], s[4]) for s in states) * 1.5 + 3
-    us = [s[1] for s in states]
-    vs = [s[2] for s in states]
+@dataclass(frozen=True)
+class _ImageState:
+    """The object at one instant: its centre ``p`` (3,) m and its image (centre, half sizes) px."""
+
+    p: np.ndarray
+    u: float
+    v: float
+    half_u: float
+    half_v: float
+
+
+def _image_state(camera: PinholeCamera, p: np.ndarray, shape: str, size_m: tuple[float, float]) -> _ImageState:
+    """The pinhole image of the object centred at ``p`` (m): its size follows its depth, ``f R / z``."""
+    u = camera.fx * p[0] / p[2] + camera.cx
+    w = camera.fy * p[1] / p[2] + camera.cy
+    half_u = camera.fx * 0.5 * size_m[0] / p[2]
+    half_v = camera.fy * 0.5 * (size_m[0] if shape == "disc" else size_m[1]) / p[2]
+    return _ImageState(p=p, u=u, v=w, half_u=half_u, half_v=half_v)
+
+
+def _coverage(camera: PinholeCamera, states: list[_ImageState], shape: str, box_angle_rad: float, supersample: int) -> np.ndarray:
+    """(H, W) fraction of the exposure each pixel was covered: the mean over the sub-frames of
+    the supersampled inside test, in the box around the streak (0 elsewhere)."""
+    H, W = camera.height, camera.width
+    reach = max(max(s.half_u, s.half_v) for s in states) * 1.5 + 3
+    us = [s.u for s in states]
+    vs = [s.v for s in states]
     u0, u1 = int(max(0, math.floor(min(us) - reach))), int(min(W, math.ceil(max(us) + reach) + 1))
     v0, v1 = int(max(0, math.floor(min(vs) - reach))), int(min(H, math.ceil(max(vs) + reach) + 1))
     cover = np.zeros((H, W))
@@ -125,39 +176,11 @@ def render_blurred_object(
         gu = (np.arange(u0, u1)[None, :, None, None] + offs[None, None, None, :]).astype(float)
         gv = (np.arange(v0, v1)[:, None, None, None] + offs[None, None, :, None]).astype(float)
         acc = np.zeros((v1 - v0, u1 - u0))
-        for _, u, w, hu, hv in states:
-            ins = _inside(shape, gu - u, gv - w, hu, hv, box_angle_rad)
+        for s in states:
+            ins = _inside(shape, gu - s.u, gv - s.v, s.half_u, s.half_v, box_angle_rad)
             acc += ins.mean(axis=(2, 3))
         cover[v0:v1, u0:u1] = acc / len(states)
-    obj = np.asarray(object_rgb, dtype=float)
-    bg = np.asarray(background_rgb, dtype=float)
-    img = bg[None, None, :] * (1.0 - cover[:, :, None]) + obj[None, None, :] * cover[:, :, None]
-    if rgb_noise_sigma > 0:
-        img = img + rng.normal(0.0, rgb_noise_sigma, img.shape)
-    rgb = np.clip(np.rint(img), 0, 255).astype(np.uint8)
-
-    t_d = (depth_fraction - 0.5) * T
-    p_d, ud, wd, hu, hv = image_state(t_d)
-    vv, uu = np.mgrid[0:H, 0:W]
-    ins = _inside(shape, uu - ud, vv - wd, hu, hv, box_angle_rad)
-    depth = np.full((H, W), float(background_depth_m))
-    depth[ins] = p_d[2]
-    if depth_noise_coeff > 0:
-        depth = depth + rng.normal(0.0, 1.0, depth.shape) * depth_noise_coeff * depth**2
-    lo, hi = depth_range_m
-    depth[(depth < lo) | (depth > hi)] = np.nan
-    blur = np.array([states[-1][1] - states[0][1], states[-1][2] - states[0][2]]) * subframes / max(subframes - 1, 1)
-    if subframes == 1:
-        blur = np.zeros(2)
-    # (the K renders span (K - 1) / K of the exposure; ``blur_px`` is the full exposure's.)
-    p_start, p_end = p_mid - v * T / 2, p_mid + v * T / 2
-    blur = np.array(
-        [
-            camera.fx * (p_end[0] / p_end[2] - p_start[0] / p_start[2]),
-            camera.fy * (p_end[1] / p_end[2] - p_start[1] / p_start[2]),
-        ]
-    )
-    return SyntheticBlurFrame(rgb, depth.astype(np.float32), p_mid, v, blur, p_d)
+    return cover
 
 
 @dataclass(frozen=True)
@@ -178,6 +201,11 @@ class BlurStudyRow:
     direction_error_deg: float
     sign: int
     regime: str
+
+
+def _failed_row(speed: float, direction_deg: float, z: float, reason: str) -> BlurStudyRow:
+    return BlurStudyRow(speed_mps=speed, direction_deg=direction_deg, z_m=z, speed_error=float("nan"),
+                        direction_error_deg=float("nan"), sign=0, regime=reason)
 
 
 def blur_error_study(
@@ -221,17 +249,17 @@ def blur_error_study(
             )
             det = detect_depth_blob(fr.depth_m, camera, background_m=bg_depth, margin_m=0.3)
             if not det.success:
-                rows.append(BlurStudyRow(speed, d, z, float("nan"), float("nan"), 0, det.reason))
+                rows.append(_failed_row(speed, d, z, det.reason))
                 continue
             bv = blur_velocity(fr.rgb, fr.depth_m, det.blob, camera, exposure_s, cfg, rng=rng)
             if not bv.success:
-                rows.append(BlurStudyRow(speed, d, z, float("nan"), float("nan"), 0, bv.reason))
+                rows.append(_failed_row(speed, d, z, bv.reason))
                 continue
             e = bv.estimate.direction_uv
             c = float(e @ [math.cos(psi), math.sin(psi)])
             sign = (1 if c > 0 else -1) if bv.estimate.sign_known else 0
             err = float(np.linalg.norm(bv.v_cam[:2]) / speed - 1.0) if speed > 0 else float("nan")
-            rows.append(
-                BlurStudyRow(speed, d, z, err, math.degrees(math.acos(min(1.0, abs(c)))), sign, bv.estimate.regime)
-            )
+            rows.append(BlurStudyRow(speed_mps=speed, direction_deg=d, z_m=z, speed_error=err,
+                                     direction_error_deg=math.degrees(math.acos(min(1.0, abs(c)))), sign=sign,
+                                     regime=bv.estimate.regime))
     return rows

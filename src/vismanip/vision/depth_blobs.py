@@ -1,29 +1,15 @@
-"""Detection of a thrown object in a depth image by blob area (papers/004, Ch. II and IV).
+"""Detection of a thrown object in a depth image by blob area (thesis papers/004, Ch. II and IV).
 
 The thesis' detector (Ch. IV, "we take advantage of the area size that each object has in the
-depth image"; Fig. 31):
+depth image"; Fig. 31), :func:`detect_depth_blob`:
 
-1. segment the depth image: the object is valid depth closer than the background (the thesis
-   accumulates "the depth pixels as separate contour areas"; how the pixels are selected is
-   not written down - we use either a background depth (scalar or per-pixel image) minus a
-   margin, or a depth window ``[min_depth_m, max_depth_m]``, as is usual for a fixed RGB-D
-   camera in front of a static scene);
-2. contours of the foreground (OpenCV, outer contours), each one's area converted to mm^2
-   at its depth, ``A_mm2 = A_px (z / f_x)(z / f_y) 1e6``, kept when inside the thesis' range
-   1600-6400 mm^2 ("the area size is a function of depth"; Ch. IV);
-3. the kept contour is fitted inside a (minimum-area) rectangle, whose centre is the object's
-   position in the image, ``pos = (u_o, v_o, z_o)`` (eq. 6), with the rotation ``beta`` used by
-   the blur analysis (Ch. II, Fig. 10-11);
-4. the depth at the centre pixel, ``N = [y_o] 640 + [x_o]`` (eq. 46-47, rounded to the
-   nearest pixel), and the camera coordinates ``x_i = (u - c_x)/f_x``, ``y_i = (v - c_y)/f_y``
-   (eqs. 7-8), ``x = x_i z``, ``y = y_i z`` (eqs. 9-10), ``Pos = (x, y, z)`` (eq. 11). Lens
-   distortion is ignored, as in the thesis (Ch. II, "Camera Calibration").
-
-Choices where the text is silent (said again beside the code): the area of a contour is the
-number of pixels it encloses (``cv2.contourArea`` of the pixel-centre polygon misses half a
-pixel all around, 10-15 % on a blob of 200 px); its depth is the median depth inside it; when
-the centre pixel has no valid depth or lies outside the blob (a ring-shaped cup), the blob's
-median depth is used; with several blobs in range the largest is taken.
+1. segment the depth image (:func:`foreground_mask`);
+2. take the outer contours of the foreground and keep those whose area at their depth is in
+   the thesis' range 1600-6400 mm^2 ("the area size is a function of depth", :func:`blob_area_mm2`);
+3. fit the kept contour inside a minimum-area rectangle: its centre is the object's position
+   in the image (eq. 6), its rotation ``beta`` is used by the blur analysis (Ch. II, Fig. 10-11);
+4. read the depth at the centre pixel (eqs. 46-47) and compute the position in the camera
+   frame (eqs. 7-11, :func:`pixel_to_camera`; lens distortion ignored, as in the thesis).
 
 Pixel convention: integer (u, v) are pixel centres (that of
 :class:`~vismanip.camera.pinhole.PinholeCamera` and of OpenCV's contour coordinates).
@@ -137,11 +123,20 @@ def foreground_mask(
     """Pixels (H, W) bool with valid depth, inside ``[min_depth_m, max_depth_m]`` and, when a
     background is given, closer than it by more than ``margin_m``.
 
+    The object is valid depth closer than the background: the thesis accumulates "the depth
+    pixels as separate contour areas" but does not write down how the pixels are selected; we
+    use either a background depth (scalar or per-pixel image) minus a margin, or a depth window,
+    as is usual for a fixed RGB-D camera in front of a static scene.
+
     Parameters
     ----------
     depth_m : (H, W) depth, m, NaN (or <= 0) where invalid.
     background_m : None, a scalar depth (m) or an (H, W) background depth image (m, NaN where
         the background has no return: any valid depth there counts as foreground).
+
+    >>> d = np.array([[2.0, 3.5, np.nan], [0.5, 3.4, 3.0]])
+    >>> foreground_mask(d, background_m=3.5).astype(int).tolist()
+    [[1, 0, 0], [0, 0, 1]]
     """
     d = np.asarray(depth_m, dtype=np.float64)
     if not margin_m >= 0:
@@ -165,13 +160,21 @@ def foreground_mask(
 
 def blob_area_mm2(area_px: float, z_m: float, camera: PinholeCamera) -> float:
     """Area (mm^2) of ``area_px`` pixels of a fronto-parallel surface at depth ``z_m`` (m):
-    a pixel covers ``(z / f_x) x (z / f_y)`` m^2 there."""
+    a pixel covers ``(z / f_x) x (z / f_y)`` m^2 there (``A_mm2 = A_px (z / f_x)(z / f_y) 1e6``).
+
+    >>> round(blob_area_mm2(400, 2.0, PinholeCamera(640, 480, 500.0, 500.0, 319.5, 239.5)), 3)
+    6400.0
+    """
     return float(area_px) * (z_m / camera.fx) * (z_m / camera.fy) * 1e6
 
 
 def pixel_to_camera(u: float, v: float, z_m: float, camera: PinholeCamera) -> np.ndarray:
-    """Eqs. 7-11 of papers/004: ``x = (u - c_x) z / f_x``, ``y = (v - c_y) z / f_y``, (3,) m
-    in the optical frame (distortion ignored, as in the thesis)."""
+    """Eqs. 7-11 of the thesis (papers/004): ``x = (u - c_x) z / f_x``, ``y = (v - c_y) z / f_y``, (3,) m
+    in the optical frame (distortion ignored, as in the thesis).
+
+    >>> pixel_to_camera(419.5, 239.5, 2.0, PinholeCamera(640, 480, 500.0, 500.0, 319.5, 239.5)).tolist()
+    [0.4, 0.0, 2.0]
+    """
     x_i = (u - camera.cx) / camera.fx  # eq. 7
     y_i = (v - camera.cy) / camera.fy  # eq. 8
     return np.array([x_i * z_m, y_i * z_m, z_m])  # eqs. 9-11
@@ -187,7 +190,7 @@ def detect_depth_blob(
     area_range_mm2: tuple[float, float] = THESIS_AREA_RANGE_MM2,
     open_px: int = 1,
 ) -> DepthDetection:
-    """Find the thrown object in a depth image (module doc, steps 1-4).
+    """Find the thrown object in a depth image (papers/004, Ch. IV, Fig. 31; module doc).
 
     Parameters
     ----------
@@ -201,7 +204,16 @@ def detect_depth_blob(
     Returns
     -------
     DepthDetection; ``reason`` is "no foreground pixels", "no blob in the area range ..." when
-    nothing is found.
+    nothing is found. With several blobs in range the largest is taken.
+
+    A 7 x 7 cm square 2 m away (1 cm per pixel) in front of a wall at 3.5 m:
+
+    >>> cam = PinholeCamera(160, 120, 200.0, 200.0, 79.5, 59.5)
+    >>> depth = np.full((120, 160), 3.5)
+    >>> depth[50:57, 70:77] = 2.0
+    >>> det = detect_depth_blob(depth, cam, background_m=3.5, open_px=0)
+    >>> det.success, det.blob.area_px, round(det.blob.area_mm2), np.round(det.blob.p_cam, 3).tolist()
+    (True, 49.0, 4900, [-0.065, -0.065, 2.0])
     """
     d = _check_depth(depth_m, camera)
     lo, hi = (float(a) for a in area_range_mm2)
@@ -209,58 +221,83 @@ def detect_depth_blob(
         raise ValueError(f"detect_depth_blob: area_range_mm2 must be (low, high) with 0 <= low < high, got {area_range_mm2!r}")
     if not isinstance(open_px, (int, np.integer)) or open_px < 0:
         raise ValueError(f"detect_depth_blob: open_px must be an integer >= 0 (px), got {open_px!r}")
+    # step 1: the foreground, cleaned of isolated noisy pixels
     fg = foreground_mask(d, background_m, margin_m, min_depth_m, max_depth_m).astype(np.uint8)
     if open_px > 0:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * open_px + 1, 2 * open_px + 1))
         fg = cv2.morphologyEx(fg, cv2.MORPH_OPEN, k)
     if not fg.any():
-        return DepthDetection(False, "no foreground pixels", None)
+        return DepthDetection(success=False, reason="no foreground pixels", blob=None)
+    # step 2: the contours, kept by their area at their depth
     contours, _ = cv2.findContours(fg, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     blobs: list[DepthBlob] = []
     rejected: list[float] = []
     for cnt in contours:
-        mask8 = np.zeros_like(fg)
-        cv2.drawContours(mask8, [cnt], -1, 1, thickness=cv2.FILLED)
-        mask = (mask8 > 0) & (fg > 0)
-        area_px = float(mask.sum())  # pixels enclosed (module doc)
-        if area_px < 3:
+        area = _contour_area(cnt, fg, d, camera)
+        if area is None:
             continue
-        depth_med = float(np.median(d[mask]))
-        area_mm2 = blob_area_mm2(area_px, depth_med, camera)
+        mask, area_px, depth_med, area_mm2 = area
         if not lo <= area_mm2 <= hi:
             rejected.append(area_mm2)
             continue
-        (cu, cv_), (w, h), angle_deg = cv2.minAreaRect(cnt.reshape(-1, 2).astype(np.float32))
-        iu, iv = int(round(cu)), int(round(cv_))  # eq. 46: the centre pixel
-        z_c = d[iv, iu] if (0 <= iv < d.shape[0] and 0 <= iu < d.shape[1]) else np.nan
-        from_center = bool(np.isfinite(z_c) and mask[iv, iu])
-        z = float(z_c) if from_center else depth_med
-        blobs.append(
-            DepthBlob(
-                center_uv=np.array([cu, cv_], dtype=float),
-                size_px=np.array([w, h], dtype=float),
-                beta_rad=math.radians(angle_deg),
-                area_px=area_px,
-                area_mm2=area_mm2,
-                depth_m=depth_med,
-                z_m=z,
-                z_from_center_pixel=from_center,
-                p_cam=pixel_to_camera(cu, cv_, z, camera),
-                contour=cnt.reshape(-1, 2).astype(float),
-                mask=mask,
-            )
-        )
+        blobs.append(_rectangle_blob(cnt, mask, d, camera, area_px, area_mm2, depth_med))  # steps 3-4
     if not blobs:
         shown = ", ".join(f"{a:.0f}" for a in sorted(rejected)[-5:])
         return DepthDetection(
-            False,
-            f"no blob in the area range {lo:.0f}-{hi:.0f} mm^2 ({len(contours)} contours; areas {shown} mm^2)",
-            None,
-            (),
-            len(contours),
-            tuple(rejected),
+            success=False,
+            reason=f"no blob in the area range {lo:.0f}-{hi:.0f} mm^2 ({len(contours)} contours; areas {shown} mm^2)",
+            blob=None, candidates=(), n_contours=len(contours), rejected_areas_mm2=tuple(rejected),
         )
     blobs.sort(key=lambda b: b.area_px, reverse=True)
     if len(blobs) > 1:
         log.debug("detect_depth_blob: %d blobs in range, taking the largest", len(blobs))
-    return DepthDetection(True, "ok", blobs[0], tuple(blobs), len(contours), tuple(rejected))
+    return DepthDetection(success=True, reason="ok", blob=blobs[0], candidates=tuple(blobs), n_contours=len(contours),
+                          rejected_areas_mm2=tuple(rejected))
+
+
+def _contour_area(
+    cnt: np.ndarray, fg: np.ndarray, d: np.ndarray, camera: PinholeCamera
+) -> tuple[np.ndarray, float, float, float] | None:
+    """Step 2 for one contour: its pixels (mask), their number, median depth (m) and area at
+    that depth (mm^2, :func:`blob_area_mm2`); None under 3 px.
+
+    The area of a contour is the number of pixels it encloses (the thesis does not say how it
+    measures it; ``cv2.contourArea`` of the pixel-centre polygon misses half a pixel all
+    around, 10-15 % on a blob of 200 px); its depth is the median depth inside it.
+    """
+    mask8 = np.zeros_like(fg)
+    cv2.drawContours(mask8, [cnt], -1, 1, thickness=cv2.FILLED)
+    mask = (mask8 > 0) & (fg > 0)
+    area_px = float(mask.sum())  # pixels enclosed
+    if area_px < 3:
+        return None
+    depth_med = float(np.median(d[mask]))
+    return mask, area_px, depth_med, blob_area_mm2(area_px, depth_med, camera)
+
+
+def _rectangle_blob(
+    cnt: np.ndarray, mask: np.ndarray, d: np.ndarray, camera: PinholeCamera, area_px: float, area_mm2: float, depth_med: float
+) -> DepthBlob:
+    """Steps 3-4: the contour's minimum-area rectangle, whose centre is the object's position
+    in the image (eq. 6) and whose rotation ``beta`` the blur analysis uses (Ch. II, Fig.
+    10-11); the depth at the centre pixel (eqs. 46-47, rounded to the nearest pixel) and the
+    position in the camera frame (eqs. 7-11). When the centre pixel has no valid depth or lies
+    outside the blob (a ring-shaped cup), the blob's median depth is used."""
+    (cu, cv_), (w, h), angle_deg = cv2.minAreaRect(cnt.reshape(-1, 2).astype(np.float32))
+    iu, iv = int(round(cu)), int(round(cv_))  # eq. 46: the centre pixel
+    z_c = d[iv, iu] if (0 <= iv < d.shape[0] and 0 <= iu < d.shape[1]) else np.nan
+    from_center = bool(np.isfinite(z_c) and mask[iv, iu])
+    z = float(z_c) if from_center else depth_med
+    return DepthBlob(
+        center_uv=np.array([cu, cv_], dtype=float),
+        size_px=np.array([w, h], dtype=float),
+        beta_rad=math.radians(angle_deg),
+        area_px=area_px,
+        area_mm2=area_mm2,
+        depth_m=depth_med,
+        z_m=z,
+        z_from_center_pixel=from_center,
+        p_cam=pixel_to_camera(cu, cv_, z, camera),
+        contour=cnt.reshape(-1, 2).astype(float),
+        mask=mask,
+    )
