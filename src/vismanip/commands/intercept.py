@@ -145,50 +145,6 @@ def comparison_table(summaries: list[dict], ratio: float | None, scenario_name: 
     return t
 
 
-def _overlay_factory(report: dict, camera, T_world_cam: np.ndarray):
-    """``overlay(frame, rgb)`` drawing the first frame's blur streak, the velocity arrow and the
-    predicted interception point on the Kinect image."""
-    import cv2
-
-    blur = report.get(ReportKey.BLUR) or {}
-    est = report.get(ReportKey.FIRST_ESTIMATE) or {}
-    first_idx = report.get(ReportKey.FIRST_DETECTION_FRAME)
-    plans = report.get(ReportKey.PLANS) or []
-    R_cw = T_world_cam[:3, :3].T
-    t_cw = -R_cw @ T_world_cam[:3, 3]
-
-    def project(p_w):
-        pc = R_cw @ np.asarray(p_w, dtype=float) + t_cw
-        if pc[2] <= 0.05:
-            return None
-        uv = camera.project(pc[None])[0]
-        return int(round(uv[0])), int(round(uv[1]))
-
-    def overlay(frame, rgb):
-        img = np.ascontiguousarray(rgb.copy())
-        if first_idx is not None and frame.index >= first_idx and est:
-            if frame.index == first_idx and blur.get("success") and np.all(np.isfinite(blur.get("streak_center_uv", [np.nan]))):
-                c = np.asarray(blur["streak_center_uv"])
-                e = np.asarray(blur["direction_uv"])
-                K = float(blur.get("K_px") or 0.0)
-                a, b = c - 0.5 * K * e, c + 0.5 * K * e
-                cv2.line(img, tuple(int(x) for x in a), tuple(int(x) for x in b), (0, 255, 255), 2, cv2.LINE_AA)
-                cv2.circle(img, tuple(int(x) for x in c), 3, (0, 255, 255), -1)
-                cv2.putText(img, f"blur {K:.1f} px  |v| {blur.get('speed_mps', float('nan')):.2f} m/s", (8, 470),
-                            cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 0), 1, cv2.LINE_AA)
-            p0, v = np.asarray(est["p_world"]), np.asarray(est["v_world"])
-            a, b = project(p0), project(p0 + 0.08 * v)  # the displacement in 80 ms
-            if a is not None and b is not None and frame.index == first_idx:
-                cv2.arrowedLine(img, a, b, (255, 60, 60), 2, cv2.LINE_AA, tipLength=0.25)
-            if plans:
-                q = project(plans[-1]["p_target_world"])
-                if q is not None:
-                    cv2.drawMarker(img, q, (60, 255, 60), cv2.MARKER_CROSS, 16, 2)
-        return img
-
-    return overlay
-
-
 OBSERVER_RATE_HZ = 240.0  # the outside view of the recorded episode (it lasts about 0.3 s)
 VIDEO_FPS = 30.0  # so the video plays 8x slower than real time
 
@@ -242,6 +198,7 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
     from ..tasks.intercept import detection_camera
     from ..sim.camera import intrinsics_of
     from ..sim.scene import camera_mount_T
+    from ..viz.intercept_plots import interception_overlay
     from ..viz.video import side_by_side_video
 
     world = build_world(scenario)
@@ -249,7 +206,7 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
     rec = ep.recording
     cam_cfg = detection_camera(scenario)
     frames = rec.camera_frames.get(cam_cfg.name, [])
-    overlay = _overlay_factory(tr.skill_report, intrinsics_of(cam_cfg), camera_mount_T(cam_cfg))
+    overlay = interception_overlay(tr.skill_report, intrinsics_of(cam_cfg), camera_mount_T(cam_cfg))
     side_by_side_video(
         out / "episode.mp4", rec.observer, frames, fps=VIDEO_FPS,
         camera_title=f"Kinect RGB, {OBSERVER_RATE_HZ / VIDEO_FPS:.0f}x slow", overlay=overlay,
@@ -264,9 +221,10 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
 
 
 def _plot_recorded_paths(path: Path, scenario, tr, rec, truth: dict) -> None:
-    """:func:`_plot_paths` of a recorded trial, from the first recorded cup position after the
+    """:func:`vismanip.viz.intercept_plots.plot_intercept_paths` of a recorded trial, from the first recorded cup position after the
     launch (before it, the cup is parked)."""
     from ..tasks.intercept import working_volume_of
+    from ..viz.intercept_plots import plot_intercept_paths
 
     t_launch = float(tr.task.get("launch_time_s", 0.0))
     t0 = min((t for t in truth["t_s"] if t >= t_launch - 1e-9), default=t_launch)
@@ -274,7 +232,7 @@ def _plot_recorded_paths(path: Path, scenario, tr, rec, truth: dict) -> None:
     P = np.asarray(truth["cup_m"])
     cup = np.array([[np.interp(t, truth["t_s"], P[:, k]) for k in range(3)] for t in ts])
     tool = np.array([p for t, p in zip(rec.t_s, rec.tool_m) if t >= t0])
-    _plot_paths(
+    plot_intercept_paths(
         path, ts, cup, tool, working_volume_of(scenario),
         title=f"intercept-blur, trial {tr.index}: {tr.reason}", contact_s=tr.metrics.get("contact_time_s"),
         deadline_s=tr.skill_report.get(ReportKey.T_DEADLINE_S),
@@ -285,6 +243,7 @@ def _run_blur_study(scenario, args: argparse.Namespace, out: Path, written: list
     """The blur estimator on lab-rendered frames: ``blur_study.json`` and ``blur_error.png``
     (appended to ``written``) and a printed line; returns the study's numbers without its rows."""
     from ..bench.intercept_study import blur_study
+    from ..viz.intercept_plots import plot_blur_study
 
     rows = blur_study(
         scenario, directions_deg=tuple(np.linspace(0.0, 360.0, args.study_directions, endpoint=False)), seed=args.seed,
@@ -301,7 +260,7 @@ def _run_blur_study(scenario, args: argparse.Namespace, out: Path, written: list
         "rows": [r.__dict__ for r in rows],
     }
     write_json(out / "blur_study.json", study)
-    _plot_blur_study(out / "blur_error.png", rows)
+    plot_blur_study(out / "blur_error.png", rows)
     written += ["blur_study.json", "blur_error.png"]
     if ok:
         console.print(
@@ -329,79 +288,3 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.json, data)
     console.print(f"outputs in [bold]{out.resolve()}[/]: " + ", ".join(written))
     return 0
-
-
-def _plot_blur_study(path: Path, rows) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from ..viz.plots import save_figure
-
-    sp = np.array([r.speed_mps for r in rows])
-    di = np.array([r.direction_deg for r in rows])
-    er = np.array([r.speed_error for r in rows]) * 100.0
-    ok = np.isfinite(er)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    ax = axes[0]
-    ax.scatter(sp[ok], er[ok], s=14, alpha=0.7)
-    for s in np.unique(sp):
-        m = ok & (sp == s)
-        if m.any():
-            ax.plot(s, np.median(er[m]), "k_", ms=18, mew=2)
-    ax.axhspan(-5, 5, color="tab:green", alpha=0.1, label="+-5 %")
-    ax.set_xlabel("true speed across the image (m/s)")
-    ax.set_ylabel("speed error (%)")
-    ax.set_title("blur speed error vs speed (bars: medians)")
-    ax.legend()
-    ax.grid(alpha=0.3)
-    ax = axes[1]
-    sc = ax.scatter(di[ok], er[ok], c=sp[ok], s=14, cmap="viridis")
-    fig.colorbar(sc, ax=ax, label="speed (m/s)")
-    ax.axhspan(-5, 5, color="tab:green", alpha=0.1)
-    ax.set_xlabel("direction in the image (deg, from u towards v)")
-    ax.set_ylabel("speed error (%)")
-    ax.set_title(f"vs direction ({int((~ok).sum())} of {len(rows)} frames not measured)")
-    ax.grid(alpha=0.3)
-    return save_figure(fig, path)
-
-
-def _plot_paths(path: Path, t_s, cup_m, tool_m, volume, title: str = "", contact_s=None, deadline_s=None) -> Path:
-    """Cup and paddle paths from the launch (world frame, m): side (x-z) and top (x-y) views with
-    the working volume, and their distance over time."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Rectangle
-
-    from ..viz.plots import save_figure
-
-    cup, tool, t = np.asarray(cup_m), np.asarray(tool_m), np.asarray(t_s)
-    fig, axes = plt.subplots(1, 3, figsize=(15, 4.5))
-    for ax, (i, j, name) in zip(axes[:2], ((0, 2, "side view (x-z)"), (0, 1, "top view (x-y)"))):
-        lo, hi = volume.lower, volume.upper
-        ax.add_patch(Rectangle((lo[i], lo[j]), hi[i] - lo[i], hi[j] - lo[j], fill=False, ls="--", color="tab:green", label="working volume"))
-        ax.plot(cup[:, i], cup[:, j], color="tab:orange", label="cup")
-        ax.plot(tool[:, i], tool[:, j], color="tab:blue", label="paddle face")
-        ax.plot(cup[0, i], cup[0, j], "o", color="tab:orange")
-        ax.set_xlabel("xyz"[i] + " (m)")
-        ax.set_ylabel("xyz"[j] + " (m)")
-        ax.set_title(name)
-        ax.axis("equal")
-        ax.grid(alpha=0.3)
-    axes[0].legend()
-    ax = axes[2]
-    ax.plot(t, np.linalg.norm(cup - tool, axis=1), color="k")
-    ax.set_yscale("log")
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("cup centre to paddle face (m)")
-    if deadline_s is not None:
-        ax.axvline(deadline_s, color="tab:gray", ls=":", label="deadline (first frame + t)")
-    if contact_s is not None:
-        ax.axvline(contact_s, color="tab:red", ls="--", label="contact")
-    ax.legend()
-    ax.grid(True, which="both", alpha=0.3)
-    fig.suptitle(title)
-    return save_figure(fig, path)
