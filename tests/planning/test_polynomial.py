@@ -74,7 +74,7 @@ def test_replanning_is_continuous_and_reaches_the_new_goal():
 def test_bad_inputs():
     with pytest.raises(ValueError, match="expected a duration T > 0 s"):
         quintic([0.0], [1.0], 0.0)
-    with pytest.raises(ValueError, match=r"p1: expected shape \(2,\) like p0"):
+    with pytest.raises(ValueError, match=r"p1: expected shape \(2,\), got \(1,\)"):
         quintic([0.0, 0.0], [1.0], 1.0)
     with pytest.raises(ValueError, match="v0: expected finite values"):
         quintic([0.0], [1.0], 1.0, v0=[np.nan])

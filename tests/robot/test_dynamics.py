@@ -207,7 +207,7 @@ def test_prismatic_joint_in_newton_euler():
 
 
 def test_input_errors(omx):
-    with pytest.raises(ValueError, match=r"expected q of shape \(4,\)"):
+    with pytest.raises(ValueError, match=r"q: expected shape \(4,\)"):
         mass_matrix(omx, np.zeros(3))
     with pytest.raises(ValueError, match="gravity must be a"):
         gravity_torque(omx, np.zeros(4), (0, -9.81))

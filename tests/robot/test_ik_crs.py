@@ -121,7 +121,7 @@ def test_singular_and_unreachable_orientations(spec):
 
 
 def test_bad_input(spec):
-    with pytest.raises(ValueError, match=r"expected a finite point of shape \(3,\)"):
+    with pytest.raises(ValueError, match=r"p_world \(m\): expected shape \(3,\)"):
         crs_ik_position(np.array([0.4, 0.0]), spec=spec)
     with pytest.raises(ValueError, match=r"expected T_world_ee of shape \(4, 4\)"):
         crs_ik_from_T(np.eye(3), spec)

@@ -101,5 +101,5 @@ def test_panda_published_parameters():
 
 def test_bad_q_shape_is_named():
     spec = get_robot("panda")
-    with pytest.raises(ValueError, match=r"expected q of shape \(7,\)"):
+    with pytest.raises(ValueError, match=r"panda: q: expected shape \(7,\)"):
         fk(spec, np.zeros(6))

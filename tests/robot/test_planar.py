@@ -112,7 +112,7 @@ def test_bad_inputs():
     with pytest.raises(ConfigError, match="lengths"):
         PlanarArm(lengths=(0.1, -0.1, 0.1))
     arm = PlanarArm(lengths=(0.1, 0.1, 0.1))
-    with pytest.raises(ValueError, match="theta of shape"):
+    with pytest.raises(ValueError, match=r"theta: expected shape \(3,\), got \(2,\)"):
         planar_fk(arm, np.zeros(2))
     with pytest.raises(ValueError, match="elbow"):
         planar_ik(arm, 0.1, 0.1, 0.0, "left")

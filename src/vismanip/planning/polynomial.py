@@ -31,18 +31,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..types import as_vector
+
 __all__ = ["Quintic", "quintic"]
-
-
-def _vec(name: str, v, d: int | None = None) -> np.ndarray:
-    a = np.atleast_1d(np.asarray(v, dtype=float))
-    if a.ndim != 1:
-        raise ValueError(f"{name}: expected a vector (d,), got shape {np.shape(v)}")
-    if d is not None and a.shape != (d,):
-        raise ValueError(f"{name}: expected shape ({d},) like p0, got {a.shape}")
-    if not np.all(np.isfinite(a)):
-        raise ValueError(f"{name}: expected finite values, got {a.tolist()}")
-    return a
 
 
 @dataclass(frozen=True)
@@ -123,7 +114,7 @@ def quintic(
 
     Parameters
     ----------
-    p0, p1 : (d,) initial and final positions.
+    p0, p1 : (d,) initial and final positions (every vector has p0's length d).
     T : duration, s (> 0).
     v0, v1 : (d,) initial and final velocities (default zero).
     a0, a1 : (d,) initial and final accelerations (default zero).
@@ -135,14 +126,15 @@ def quintic(
     """
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"quintic: expected a duration T > 0 s, got {T!r}")
-    p0 = _vec("p0", p0)
+    # every vector has p0's length d (a scalar is a vector of length 1)
+    p0 = as_vector("p0", np.atleast_1d(np.asarray(p0, dtype=float)))
     d = p0.shape[0]
-    p1 = _vec("p1", p1, d)
+    p1 = as_vector("p1", np.atleast_1d(np.asarray(p1, dtype=float)), d)
     z = np.zeros(d)
-    v0 = z if v0 is None else _vec("v0", v0, d)
-    v1 = z if v1 is None else _vec("v1", v1, d)
-    a0 = z if a0 is None else _vec("a0", a0, d)
-    a1 = z if a1 is None else _vec("a1", a1, d)
+    v0 = z if v0 is None else as_vector("v0", np.atleast_1d(np.asarray(v0, dtype=float)), d)
+    v1 = z if v1 is None else as_vector("v1", np.atleast_1d(np.asarray(v1, dtype=float)), d)
+    a0 = z if a0 is None else as_vector("a0", np.atleast_1d(np.asarray(a0, dtype=float)), d)
+    a1 = z if a1 is None else as_vector("a1", np.atleast_1d(np.asarray(a1, dtype=float)), d)
     T = float(T)
     M = np.array(
         [[T**3, T**4, T**5], [3 * T**2, 4 * T**3, 5 * T**4], [6 * T, 12 * T**2, 20 * T**3]]

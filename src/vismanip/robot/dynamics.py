@@ -49,6 +49,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..spatial import skew
+from ..types import as_vector
 from .spec import RobotSpec
 
 __all__ = [
@@ -137,10 +138,7 @@ def friction_torque(drive: JointAttributes, qd: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- kinematics helpers
 def _check(spec: RobotSpec, v: np.ndarray, name: str) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    if v.shape != (spec.n,):
-        raise ValueError(f"{spec.name}: expected {name} of shape ({spec.n},), got {v.shape}")
-    return v
+    return as_vector(f"{spec.name}: {name}", v, spec.n, finite=False)
 
 
 def _gravity(gravity: Sequence[float]) -> np.ndarray:

@@ -63,6 +63,21 @@ def solve_ik(
     T_ee_tool : (4, 4) tool frame in the ee frame (identity by default).
     q_preferred : (n,) posture the null space is drawn toward (default: mid-range... q0).
     limit_margin : distance kept from the joint limits, rad.
+    max_iterations, tol_position_m, tol_angle_rad : stop after that many iterations, or when
+        the position error (m) and the axis error (rad) are both below their tolerances.
+    damping : lambda of the damped least squares (module doc).
+    null_gain : k_null, the gain toward ``q_preferred`` in the null space.
+
+    Examples
+    --------
+    The Panda back to a pose it reached 0.1 rad per joint away from home:
+
+    >>> from vismanip.robot.models import get_robot
+    >>> panda = get_robot("panda")
+    >>> p = fk(panda, panda.q_home + 0.1)[:3, 3]
+    >>> res = solve_ik(panda, p, panda.q_home)
+    >>> res.success, res.reason, res.position_error_m < 1e-4
+    (True, 'converged', True)
     """
     T_tool = np.eye(4) if T_ee_tool is None else np.asarray(T_ee_tool, dtype=float)
     p_target = np.asarray(p_target, dtype=float)
@@ -77,51 +92,61 @@ def solve_ik(
     for it in range(1, max_iterations + 1):
         T = fk(spec, q) @ T_tool
         J6 = jacobian(spec, q, T_tool[:3, 3])
-        e_p = p_target - T[:3, 3]
-        pos_err = float(np.linalg.norm(e_p))
-        if R_target is not None:
-            R_err = R_target @ T[:3, :3].T
-            # axis-angle of the rotation error, in the base frame
-            angle = np.arccos(np.clip((np.trace(R_err) - 1.0) / 2.0, -1.0, 1.0))
-            if angle < 1e-9:
-                e_w = np.zeros(3)
-            else:
-                e_w = angle / (2.0 * np.sin(angle)) * np.array(
-                    [R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]]
-                )
-            ang_err = float(np.linalg.norm(e_w))
-            e = np.concatenate([e_p, e_w])
-            J = J6
-        elif z_target is not None:
-            z = T[:3, 2]
-            # rotate z onto z_target: angular error w = z x z_target (only 2 components act)
-            e_w = np.cross(z, z_target)
-            ang_err = float(np.arccos(np.clip(z @ z_target, -1.0, 1.0)))
-            if ang_err > np.pi / 2:  # cross product shrinks past 90 deg: push harder
-                e_w = e_w / max(np.linalg.norm(e_w), 1e-9) * ang_err
-            e = np.concatenate([e_p, e_w])
-            J = J6
-        else:
-            ang_err = 0.0
-            e = e_p
-            J = J6[:3]
+        e, J, pos_err, ang_err = _task_error(T, J6, p_target, z_target, R_target)
         if pos_err < tol_position_m and ang_err < tol_angle_rad:
-            return IKResult(q, True, "converged", pos_err, ang_err, it)
-        # step-size limits keep the linearisation valid far from the target
-        e_lim = e.copy()
-        if np.linalg.norm(e_lim[:3]) > 0.1:
-            e_lim[:3] *= 0.1 / np.linalg.norm(e_lim[:3])
-        if len(e_lim) > 3 and np.linalg.norm(e_lim[3:]) > 0.5:
-            e_lim[3:] *= 0.5 / np.linalg.norm(e_lim[3:])
-        JJt = J @ J.T
-        dq = J.T @ np.linalg.solve(JJt + damping**2 * np.eye(len(e)), e_lim)
-        J_pinv = J.T @ np.linalg.solve(JJt + 1e-9 * np.eye(len(e)), np.eye(len(e)))
-        N = np.eye(spec.n) - J_pinv @ J
-        dq += N @ (null_gain * (q_pref - q))
+            return IKResult(q=q, success=True, reason="converged", position_error_m=pos_err, axis_error_rad=ang_err, iterations=it)
+        dq = _dls_step(J, e, spec.n, null_gain * (q_pref - q), damping)
         q = np.clip(q + dq, lo, hi)
     at_limit = np.any((q <= lo + 1e-6) | (q >= hi - 1e-6))
     if pos_err > 0.01:
         reason = "out of reach" if not at_limit else "joint limits"
     else:
         reason = "did not converge"
-    return IKResult(q, False, reason, pos_err, ang_err, it)
+    return IKResult(q=q, success=False, reason=reason, position_error_m=pos_err, axis_error_rad=ang_err, iterations=it)
+
+
+def _task_error(
+    T: np.ndarray, J6: np.ndarray, p_target: np.ndarray, z_target: np.ndarray | None, R_target: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The task error ``e`` (3, 5 or 6 components used), its Jacobian ``J`` and the position
+    (m) and angle (rad) errors of the tool pose ``T`` (4, 4) with Jacobian ``J6`` (6, n)."""
+    e_p = p_target - T[:3, 3]
+    pos_err = float(np.linalg.norm(e_p))
+    if R_target is not None:
+        R_err = R_target @ T[:3, :3].T
+        # axis-angle of the rotation error, in the base frame
+        angle = np.arccos(np.clip((np.trace(R_err) - 1.0) / 2.0, -1.0, 1.0))
+        if angle < 1e-9:
+            e_w = np.zeros(3)
+        else:
+            e_w = angle / (2.0 * np.sin(angle)) * np.array(
+                [R_err[2, 1] - R_err[1, 2], R_err[0, 2] - R_err[2, 0], R_err[1, 0] - R_err[0, 1]]
+            )
+        return np.concatenate([e_p, e_w]), J6, pos_err, float(np.linalg.norm(e_w))
+    if z_target is not None:
+        z = T[:3, 2]
+        # rotate z onto z_target: angular error w = z x z_target (only 2 components act)
+        e_w = np.cross(z, z_target)
+        ang_err = float(np.arccos(np.clip(z @ z_target, -1.0, 1.0)))
+        if ang_err > np.pi / 2:  # cross product shrinks past 90 deg: push harder
+            e_w = e_w / max(np.linalg.norm(e_w), 1e-9) * ang_err
+        return np.concatenate([e_p, e_w]), J6, pos_err, ang_err
+    return e_p, J6[:3], pos_err, 0.0
+
+
+def _dls_step(J: np.ndarray, e: np.ndarray, n: int, qd_null: np.ndarray, damping: float) -> np.ndarray:
+    """One step of the module doc's iteration: damped least squares on the error ``e``, whose
+    position and angle parts are first limited to 0.1 m and 0.5 rad (so that the
+    linearisation stays valid far from the target), plus ``qd_null`` (n,) projected into the
+    null space of ``J``."""
+    e_lim = e.copy()
+    if np.linalg.norm(e_lim[:3]) > 0.1:
+        e_lim[:3] *= 0.1 / np.linalg.norm(e_lim[:3])
+    if len(e_lim) > 3 and np.linalg.norm(e_lim[3:]) > 0.5:
+        e_lim[3:] *= 0.5 / np.linalg.norm(e_lim[3:])
+    JJt = J @ J.T
+    dq = J.T @ np.linalg.solve(JJt + damping**2 * np.eye(len(e)), e_lim)
+    J_pinv = J.T @ np.linalg.solve(JJt + 1e-9 * np.eye(len(e)), np.eye(len(e)))
+    N = np.eye(n) - J_pinv @ J
+    dq += N @ qd_null
+    return dq

@@ -48,6 +48,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..types import as_vector
 from .kinematics import fk
 from .models.crs_catalyst5 import CRS_DH, crs_catalyst5
 from .spec import RobotSpec
@@ -89,10 +90,7 @@ class CrsIKResult:
 
 
 def _check_point(name: str, p: np.ndarray) -> np.ndarray:
-    p = np.asarray(p, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
-        raise ValueError(f"{name}: expected a finite point of shape (3,) in metres, got {np.asarray(p).tolist()!r}")
-    return p
+    return as_vector(f"{name} (m)", p, 3)
 
 
 def _limit_violations(spec: RobotSpec, q: np.ndarray, tol: float) -> tuple[str, ...]:

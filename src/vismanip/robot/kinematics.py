@@ -11,16 +11,14 @@ import math
 
 import numpy as np
 
+from ..types import as_vector
 from .spec import RobotSpec, joint_motion
 
 __all__ = ["link_frames", "link_capsules", "fk", "jacobian", "manipulability"]
 
 
 def _check_q(spec: RobotSpec, q: np.ndarray) -> np.ndarray:
-    q = np.asarray(q, dtype=float)
-    if q.shape != (spec.n,):
-        raise ValueError(f"{spec.name}: expected q of shape ({spec.n},), got {q.shape}")
-    return q
+    return as_vector(f"{spec.name}: q", q, spec.n, finite=False)
 
 
 def _motion(joint, qi: float) -> np.ndarray:
@@ -64,7 +62,14 @@ def link_capsules(
 
 
 def fk(spec: RobotSpec, q: np.ndarray, T_ee_point: np.ndarray | None = None) -> np.ndarray:
-    """End-effector pose ``T_base_ee`` (4, 4), or ``T_base_ee @ T_ee_point`` if given."""
+    """End-effector pose ``T_base_ee`` (4, 4), or ``T_base_ee @ T_ee_point`` if given.
+
+    The OpenManipulator-X at zero, stretched forward (m, base frame):
+
+    >>> from vismanip.robot.models import get_robot
+    >>> (np.round(fk(get_robot("openmanipulator-x"), np.zeros(4))[:3, 3], 4) + 0.0).tolist()
+    [0.286, 0.0, 0.2045]
+    """
     T = link_frames(spec, q)[-1]
     return T if T_ee_point is None else T @ T_ee_point
 
@@ -82,6 +87,15 @@ def jacobian(spec: RobotSpec, q: np.ndarray, p_ee: np.ndarray | None = None) -> 
     J : (6, n); rows 0-2 map qd to the point's linear velocity, rows 3-5 to the angular
         velocity, both in the base frame: ``J_i = [z_i x (p - o_i); z_i]`` for a revolute
         joint, ``[z_i; 0]`` for a prismatic one (z_i the joint axis in the base frame).
+
+    Examples
+    --------
+    The OpenManipulator-X at zero: the waist turns about z, the three pitch joints about y.
+
+    >>> from vismanip.robot.models import get_robot
+    >>> J = jacobian(get_robot("openmanipulator-x"), np.zeros(4))
+    >>> J.shape, (J[3:] + 0.0).tolist()
+    ((6, 4), [[0.0, 0.0, 0.0, 0.0], [0.0, 1.0, 1.0, 1.0], [1.0, 0.0, 0.0, 0.0]])
     """
     q = _check_q(spec, q)
     frames = link_frames(spec, q)

@@ -26,6 +26,7 @@ from typing import Literal
 import numpy as np
 
 from ..errors import ConfigError
+from ..types import as_vector
 from .spec import RobotSpec
 
 __all__ = [
@@ -146,14 +147,14 @@ class PlanarArm:
     # ------------------------------------------------------------------ joint maps
     def q_to_theta(self, q: np.ndarray) -> tuple[np.ndarray, float]:
         """Planar angles ``theta`` (3,) rad and the yaw ``psi`` rad of a spec configuration q (n,)."""
-        q = _vec(q, self.n_joints, "q")
+        q = as_vector("q", q, self.n_joints, finite=False)
         theta = np.array([s * q[k] + o for s, k, o in zip(self.signs, self.pitch_joints, self.offsets)])
         psi = 0.0 if self.yaw_joint is None else float(q[self.yaw_joint])
         return theta, psi
 
     def theta_to_q(self, theta: np.ndarray, psi: float = 0.0) -> np.ndarray:
         """Spec configuration q (n,) from planar angles ``theta`` (3,) rad and yaw ``psi`` rad."""
-        theta = _vec(theta, 3, "theta")
+        theta = as_vector("theta", theta, 3, finite=False)
         q = np.zeros(self.n_joints)
         for s, k, o, t in zip(self.signs, self.pitch_joints, self.offsets, theta):
             q[k] = s * (t - o)
@@ -163,7 +164,7 @@ class PlanarArm:
 
     def thetad_to_qd(self, thetad: np.ndarray, psid: float = 0.0) -> np.ndarray:
         """Joint velocities qd (n,) from planar rates ``thetad`` (3,) rad/s and yaw rate rad/s."""
-        thetad = _vec(thetad, 3, "thetad")
+        thetad = as_vector("thetad", thetad, 3, finite=False)
         qd = np.zeros(self.n_joints)
         for s, k, t in zip(self.signs, self.pitch_joints, thetad):
             qd[k] = s * t
@@ -173,7 +174,7 @@ class PlanarArm:
 
     def qd_to_thetad(self, qd: np.ndarray) -> np.ndarray:
         """Planar rates (3,) rad/s from joint velocities qd (n,)."""
-        qd = _vec(qd, self.n_joints, "qd")
+        qd = as_vector("qd", qd, self.n_joints, finite=False)
         return np.array([s * qd[k] for s, k in zip(self.signs, self.pitch_joints)])
 
     def within_limits(self, theta: np.ndarray, tol: float = 1e-9) -> bool:
@@ -219,13 +220,6 @@ class PlanarIKResult:
     reason: str = ""
 
 
-def _vec(v, n: int, name: str) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    if v.shape != (n,):
-        raise ValueError(f"expected {name} of shape ({n},), got {v.shape}")
-    return v
-
-
 def planar_fk(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
     """Planar pose ``(x, y, phi)`` (3,) of the ee (m, m, rad) for angles ``theta`` (3,) rad.
 
@@ -234,7 +228,7 @@ def planar_fk(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
         x = l1 cos(t1) + l2 cos(t1 + t2) + l3 cos(t1 + t2 + t3)
         y = l1 sin(t1) + l2 sin(t1 + t2) + l3 sin(t1 + t2 + t3)
     """
-    t1, t2, t3 = _vec(theta, 3, "theta")
+    t1, t2, t3 = as_vector("theta", theta, 3, finite=False)
     l1, l2, l3 = arm.lengths
     x = l1 * math.cos(t1) + l2 * math.cos(t1 + t2) + l3 * math.cos(t1 + t2 + t3)
     y = l1 * math.sin(t1) + l2 * math.sin(t1 + t2) + l3 * math.sin(t1 + t2 + t3)
@@ -243,7 +237,7 @@ def planar_fk(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
 
 def planar_points(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
     """Shoulder, elbow, wrist and ee positions (4, 2) in the plane, m."""
-    t1, t2, t3 = _vec(theta, 3, "theta")
+    t1, t2, t3 = as_vector("theta", theta, 3, finite=False)
     a = np.cumsum([t1, t2, t3])
     pts = [np.zeros(2)]
     for l, ang in zip(arm.lengths, a):
@@ -253,7 +247,7 @@ def planar_points(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
 
 def planar_jacobian(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
     """Jacobian (3, 3) of ``(x, y, phi)`` with respect to ``theta`` (derivative of III.2.1)."""
-    t1, t2, t3 = _vec(theta, 3, "theta")
+    t1, t2, t3 = as_vector("theta", theta, 3, finite=False)
     l1, l2, l3 = arm.lengths
     a1, a2, a3 = t1, t1 + t2, t1 + t2 + t3
     s = (l1 * math.sin(a1), l2 * math.sin(a2), l3 * math.sin(a3))
