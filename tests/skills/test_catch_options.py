@@ -10,7 +10,7 @@ from vismanip.skills.oracle import OracleConfig
 @pytest.mark.parametrize(
     "name, listed",
     [("catch-mono", "baseline_m"), ("catch-stereo", "lambda_"), ("catch-stereo-true-jacobian", "lambda_"),
-     ("oracle", "horizon_s, planner, replan_every_s"), ("hold", "")],
+     ("oracle", "horizon_s, planner, replan_every_s"), ("hold", r"\(none\)")],
 )
 def test_unknown_option_is_named_with_the_options(name, listed):
     with pytest.raises(ValueError, match=rf"^{name}: unknown option 'foo'; options: .*{listed}"):

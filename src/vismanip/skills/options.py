@@ -40,5 +40,5 @@ def apply_options(skill_name: str, config: C, options: dict[str, Any]) -> C:
     known = option_names(type(config))
     unknown = sorted(set(options) - set(known))
     if unknown:
-        raise ValueError(f"{skill_name}: unknown option {unknown[0]!r}; options: {', '.join(known)}")
+        raise ValueError(f"{skill_name}: unknown option {unknown[0]!r}; options: {', '.join(known) or '(none)'}")
     return dataclasses.replace(config, **options)
