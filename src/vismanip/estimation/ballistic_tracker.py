@@ -97,13 +97,13 @@ class IncrementalBallisticEstimator:
         alpha = np.array(self._alpha) if n else np.zeros(0)
         has_alpha = bool(np.any(~np.isnan(alpha)))
         return RayObservations(
-            np.array(self._t),
-            np.array(self._c).reshape(n, 3),
-            np.array(self._d).reshape(n, 3),
-            np.array(self._sigma) if self._with_sigma else None,
-            np.array(self._R).reshape(n, 3, 3) if self._with_R else None,
-            alpha if has_alpha else None,
-            np.array(self._sigma_alpha) if has_alpha else None,
+            t_s=np.array(self._t),
+            origins=np.array(self._c).reshape(n, 3),
+            directions=np.array(self._d).reshape(n, 3),
+            sigma_xy=np.array(self._sigma) if self._with_sigma else None,
+            R_world_cam=np.array(self._R).reshape(n, 3, 3) if self._with_R else None,
+            angular_radius_rad=alpha if has_alpha else None,
+            sigma_angular_radius_rad=np.array(self._sigma_alpha) if has_alpha else None,
         )
 
     def add(

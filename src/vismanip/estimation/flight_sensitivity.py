@@ -185,7 +185,7 @@ def propagate_with_sensitivity(
         V[:] = v0 + np.outer(tau_q, g)
         dP[:, :, 3:6] = tau_q[:, None, None] * np.eye(3)
         dV[:, :, 3:6] = np.eye(3)
-        return FlightSensitivity(P, V, dP, dV)
+        return FlightSensitivity(p=P, v=V, dp=dP, dv=dV)
     for sign in (1.0, -1.0):
         idx = np.where(tau_q >= 0.0)[0] if sign > 0 else np.where(tau_q < 0.0)[0]
         if len(idx) == 0:
@@ -204,4 +204,4 @@ def propagate_with_sensitivity(
         V[idx] = yq[:, :, 0]
         dP[idx, :, 3:] = Yq[:, :, 1:]
         dV[idx, :, 3:] = yq[:, :, 1:]
-    return FlightSensitivity(P, V, dP, dV)
+    return FlightSensitivity(p=P, v=V, dp=dP, dv=dV)

@@ -92,5 +92,5 @@ def read_observations_csv(path: str | Path) -> RayObservations | PointObservatio
     data = np.array(values)
     sigma = data[:, -1] if sigma_col in index else None
     if kind == "rays":
-        return RayObservations(data[:, 0], data[:, 1:4], data[:, 4:7], sigma_xy=sigma)
+        return RayObservations(t_s=data[:, 0], origins=data[:, 1:4], directions=data[:, 4:7], sigma_xy=sigma)
     return PointObservations(data[:, 0], data[:, 1:4], sigma_m=sigma)

@@ -196,8 +196,13 @@ class RayObservations:
             return None if a is None else a[index]
 
         return RayObservations(
-            self.t_s[index], self.origins[index], self.directions[index], pick(self.sigma_xy),
-            pick(self.R_world_cam), pick(self.angular_radius_rad), pick(self.sigma_angular_radius_rad),
+            t_s=self.t_s[index],
+            origins=self.origins[index],
+            directions=self.directions[index],
+            sigma_xy=pick(self.sigma_xy),
+            R_world_cam=pick(self.R_world_cam),
+            angular_radius_rad=pick(self.angular_radius_rad),
+            sigma_angular_radius_rad=pick(self.sigma_angular_radius_rad),
         )
 
     def measured_xy(self) -> np.ndarray:
@@ -295,4 +300,8 @@ class PointObservations:
 
     def subset(self, index) -> PointObservations:
         """Observations selected by ``index`` (slice, boolean mask or integer array)."""
-        return PointObservations(self.t_s[index], self.points[index], None if self.sigma_m is None else self.sigma_m[index])
+        return PointObservations(
+            t_s=self.t_s[index],
+            points=self.points[index],
+            sigma_m=None if self.sigma_m is None else self.sigma_m[index],
+        )

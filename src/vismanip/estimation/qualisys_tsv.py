@@ -93,7 +93,7 @@ def read_ball_track(path: str | Path) -> BallTrack:
     has = nonzero.any(axis=1)
     first = np.argmax(nonzero, axis=1)
     points[has] = unl[np.where(has)[0], first[has]] / 1000.0  # mm -> m
-    return BallTrack(t, points, frequency)
+    return BallTrack(t_s=t, points=points, frequency_hz=frequency)
 
 
 def split_flights(

@@ -168,4 +168,17 @@ def simulate_monocular_throw(config: MonocularThrowConfig | None = None) -> Synt
     d = np.linalg.norm(P - T[:, :3, 3], axis=1)
     f = 0.5 * (camera.fx + camera.fy)
     radius_px = f * cfg.ball_radius_m / np.sqrt(d**2 - cfg.ball_radius_m**2)
-    return SyntheticThrow(p0, v0, model, float(cfg.flight_time_s), p_arr, t, P, T, camera, uv, radius_px, cfg.ball_radius_m)
+    return SyntheticThrow(
+        p0=p0,
+        v0=v0,
+        model=model,
+        t_arrival_s=float(cfg.flight_time_s),
+        p_arrival=p_arr,
+        t_s=t,
+        p_true=P,
+        T_world_cam=T,
+        camera=camera,
+        uv=uv,
+        radius_px=radius_px,
+        ball_radius_m=cfg.ball_radius_m,
+    )

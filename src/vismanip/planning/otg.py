@@ -76,24 +76,36 @@ def time_to_state(
     acceleration, and whether the motion stays within [q_min, q_max]."""
     n = len(q)
     if np.any(np.abs(qd_target) > limits.qd_max + 1e-12):
-        return OTGResult(np.inf, False, "target velocity over the limit")
+        return OTGResult(duration_s=np.inf, success=False, reason="target velocity over the limit")
     inp = _input(n, q, qd, qdd, q_target, qd_target, limits, None)
     otg = ruckig.Ruckig(n)
     traj = ruckig.Trajectory(n)
     try:
         res = otg.calculate(inp, traj)
     except (RuntimeError, ruckig.RuckigError) as exc:  # ruckig raises on invalid input
-        return OTGResult(np.inf, False, f"ruckig: {exc}")
+        return OTGResult(duration_s=np.inf, success=False, reason=f"ruckig: {exc}")
     if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-        return OTGResult(np.inf, False, f"ruckig: {res}")
+        return OTGResult(duration_s=np.inf, success=False, reason=f"ruckig: {res}")
     ext = traj.position_extrema
     lo = np.array([e.min for e in ext])
     hi = np.array([e.max for e in ext])
     if q_min is not None and np.any(lo < q_min):
-        return OTGResult(traj.duration, False, "path leaves the joint range", lo, hi)
+        return OTGResult(
+            duration_s=traj.duration,
+            success=False,
+            reason="path leaves the joint range",
+            q_lo=lo,
+            q_hi=hi,
+        )
     if q_max is not None and np.any(hi > q_max):
-        return OTGResult(traj.duration, False, "path leaves the joint range", lo, hi)
-    return OTGResult(float(traj.duration), True, "ok", lo, hi)
+        return OTGResult(
+            duration_s=traj.duration,
+            success=False,
+            reason="path leaves the joint range",
+            q_lo=lo,
+            q_hi=hi,
+        )
+    return OTGResult(duration_s=float(traj.duration), success=True, reason="ok", q_lo=lo, q_hi=hi)
 
 
 class OnlineTrajectory:

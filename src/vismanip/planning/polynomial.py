@@ -142,4 +142,4 @@ def quintic(
     rhs = np.vstack([p1 - (p0 + v0 * T + 0.5 * a0 * T * T), v1 - (v0 + a0 * T), a1 - a0])
     a345 = np.linalg.solve(M, rhs)
     coeffs = np.vstack([p0, v0, 0.5 * a0, a345])
-    return Quintic(float(t0), T, coeffs)
+    return Quintic(t0=float(t0), T=T, coeffs=coeffs)

@@ -75,4 +75,10 @@ def solve_launch_velocity(
         r = miss(v)
     err = float(np.linalg.norm(r))
     ok = err <= tol_m
-    return LaunchSolution(v, err, it, ok, "" if ok else f"did not converge: miss {err:.2e} m after {it} iterations")
+    return LaunchSolution(
+        v0=v,
+        miss_m=err,
+        iterations=it,
+        success=ok,
+        reason="" if ok else f"did not converge: miss {err:.2e} m after {it} iterations",
+    )

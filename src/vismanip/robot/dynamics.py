@@ -227,7 +227,7 @@ def _kin(spec: RobotSpec, q: np.ndarray) -> _Kin:
         o[i] = p
         c[i] = R @ cd.com[i] + p
     Iw = np.einsum("iab,ib,icb->iac", Rs, cd.inertia, Rs)  # R diag(I) R^T
-    return _Kin(z, o, c, Rs, Iw, cd.m, cd.revolute)
+    return _Kin(z=z, o=o, c=c, R=Rs, Iw=Iw, m=cd.m, revolute=cd.revolute)
 
 
 def _com_jacobians(k: _Kin) -> tuple[np.ndarray, np.ndarray]:
@@ -505,7 +505,7 @@ def simulate(
         qd = qd + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
     Q[-1], QD[-1] = q, qd
     TAU[-1] = TAU[-2] if steps else TAU[-1]
-    return SimulationResult(t, Q, QD, TAU, SAT)
+    return SimulationResult(t=t, q=Q, qd=QD, tau=TAU, saturated=SAT)
 
 
 # ---------------------------------------------------------------------------- report's closed form
@@ -551,7 +551,7 @@ def report_params_from_spec(spec: RobotSpec, arm) -> PlanarLinkParams:
         m.append(spec.joints[k].mass)
         lc.append(float(np.dot(u, [c[0], c[2]])))
         I.append(float(spec.link_inertia(k)[1]))
-    return PlanarLinkParams(tuple(m), tuple(arm.lengths), tuple(lc), tuple(I))
+    return PlanarLinkParams(m=tuple(m), l=tuple(arm.lengths), lc=tuple(lc), I=tuple(I))
 
 
 def _planar_terms(p: PlanarLinkParams, q: np.ndarray):

@@ -143,7 +143,14 @@ def _solve_planar(
         tri = _triangle(rho, h, L, sign)
         if tri is None:
             nan = np.full(spec.n, np.nan)
-            return CrsIKResult(nan, False, "out of reach", target.copy(), math.hypot(rho, h), "up" if sign > 0 else "down")
+            return CrsIKResult(
+                q=nan,
+                success=False,
+                reason="out of reach",
+                wrist_m=target.copy(),
+                r_m=math.hypot(rho, h),
+                elbow="up" if sign > 0 else "down",
+            )
         elevation, theta3e, r = tri
         q2 = math.pi / 2.0 - elevation  # DH theta_2 = -pi/2 + q2 (Table 5)
         q3 = (theta3e - delta) - math.pi / 2.0  # DH theta_3 = +pi/2 + q3 (Table 5)
@@ -199,7 +206,13 @@ def crs_ik_position(
     p = _check_point("crs_ik_position: p_world", p_world)
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(np.full(spec.n, np.nan), False, "target on the waist axis", p.copy(), float("nan"))
+        return CrsIKResult(
+            q=np.full(spec.n, np.nan),
+            success=False,
+            reason="target on the waist axis",
+            wrist_m=p.copy(),
+            r_m=float("nan"),
+        )
     # Effective forearm elbow -> tool point in frame 3 axes: (a3 + d5 cos q4, d5 sin q4).
     ex, ey = A3 + D5 * math.cos(q4), D5 * math.sin(q4)
     L = math.hypot(ex, ey)
@@ -243,7 +256,13 @@ def _pose_both_planes(
     half-plane theta_1 + pi is tried as well (the wrist of every in-range pose is in front)."""
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(np.full(spec.n, np.nan), False, "target on the waist axis", p.copy(), float("nan"))
+        return CrsIKResult(
+            q=np.full(spec.n, np.nan),
+            success=False,
+            reason="target on the waist axis",
+            wrist_m=p.copy(),
+            r_m=float("nan"),
+        )
     first: CrsIKResult | None = None
     for th in (theta1, _wrap(theta1 + math.pi)):
         res = _pose_core(spec, p, th, a, elbow, False, tol_rad)
@@ -296,7 +315,13 @@ def crs_ik_pose(
     p = _check_point("crs_ik_pose: p_world", p_world)
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(np.full(spec.n, np.nan), False, "target on the waist axis", p.copy(), float("nan"))
+        return CrsIKResult(
+            q=np.full(spec.n, np.nan),
+            success=False,
+            reason="target on the waist axis",
+            wrist_m=p.copy(),
+            r_m=float("nan"),
+        )
     e_r = np.array([math.cos(theta1), math.sin(theta1), 0.0])
     a = math.cos(pitch_rad) * e_r - math.sin(pitch_rad) * np.array([0.0, 0.0, 1.0])  # eq. 33
     return _pose_both_planes(spec, p, a, lambda q: float(roll_rad), elbow, check_limits, tol_rad)
@@ -335,11 +360,21 @@ def crs_ik_from_T(
     p = T[:3, 3]
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(np.full(spec.n, np.nan), False, "target on the waist axis", p.copy(), float("nan"))
+        return CrsIKResult(
+            q=np.full(spec.n, np.nan),
+            success=False,
+            reason="target on the waist axis",
+            wrist_m=p.copy(),
+            r_m=float("nan"),
+        )
     a = T[:3, 2]
     e_t = np.array([-math.sin(theta1), math.cos(theta1), 0.0])
     if abs(math.asin(max(-1.0, min(1.0, float(a @ e_t))))) > plane_tol_rad:
         return CrsIKResult(
-            np.full(spec.n, np.nan), False, "orientation not reachable by a 5-DoF arm", p.copy(), float("nan")
+            q=np.full(spec.n, np.nan),
+            success=False,
+            reason="orientation not reachable by a 5-DoF arm",
+            wrist_m=p.copy(),
+            r_m=float("nan"),
         )
     return _pose_both_planes(spec, p, a, lambda q: crs_pitch_roll(spec, T, q)[1], elbow, check_limits, tol_rad)

@@ -287,7 +287,10 @@ def planar_ik(arm: PlanarArm, x: float, y: float, phi: float, elbow: Elbow = "up
     if c2 > 1.0 + 1e-12 or c2 < -1.0 - 1e-12:
         what = "beyond the reach" if c2 > 1 else "inside the inner radius"
         return PlanarIKResult(
-            nan, elbow, False, f"wrist point ({xb:.4f}, {yb:.4f}) m is {what} of links 1-2 (cos(theta_2) = {c2:.4f})"
+            theta=nan,
+            elbow=elbow,
+            success=False,
+            reason=f"wrist point ({xb:.4f}, {yb:.4f}) m is {what} of links 1-2 (cos(theta_2) = {c2:.4f})",
         )
     c2 = min(1.0, max(-1.0, c2))
     # acos is ill-conditioned at +-1 (1 - 1e-16 gives a 1.5e-8 rad bend): snap the stretched
@@ -304,9 +307,14 @@ def planar_ik(arm: PlanarArm, x: float, y: float, phi: float, elbow: Elbow = "up
             for k3 in (-1, 0, 1):
                 cand = theta + 2 * math.pi * np.array([k1, 0, k3])
                 if arm.within_limits(cand):
-                    return PlanarIKResult(cand, elbow, True)
-        return PlanarIKResult(theta, elbow, False, f"elbow-{elbow} solution {np.round(theta, 4).tolist()} rad is outside the joint limits")
-    return PlanarIKResult(theta, elbow, True)
+                    return PlanarIKResult(theta=cand, elbow=elbow, success=True)
+        return PlanarIKResult(
+            theta=theta,
+            elbow=elbow,
+            success=False,
+            reason=f"elbow-{elbow} solution {np.round(theta, 4).tolist()} rad is outside the joint limits",
+        )
+    return PlanarIKResult(theta=theta, elbow=elbow, success=True)
 
 
 def planar_ik_all(arm: PlanarArm, x: float, y: float, phi: float, check_limits: bool = True) -> list[PlanarIKResult]:

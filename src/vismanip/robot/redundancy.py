@@ -297,7 +297,12 @@ def resolve_redundancy(
     qd_null = N @ (K_r * qd_r)
     qd = qd_task + qd_null
     return RedundancyResult(
-        qd, qd_task, qd_null, manipulability(J), joint_limit_measure(q, lo, hi), float(np.linalg.norm(J @ qd - v))
+        qd=qd,
+        qd_task=qd_task,
+        qd_null=qd_null,
+        manipulability=manipulability(J),
+        joint_limit_measure=joint_limit_measure(q, lo, hi),
+        task_residual=float(np.linalg.norm(J @ qd - v)),
     )
 
 
