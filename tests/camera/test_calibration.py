@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from vismanip.camera.calibration import (
+    CalibrationFlags,
+    CornerOptions,
     board_object_points,
     calibrate_chessboard,
     calibrate_from_points,
@@ -44,7 +46,7 @@ def left_images():
 def opencv_result(left_images):
     # How left_intrinsics.yml was made (SOURCE.md): 9x6 inner corners, 25 mm squares,
     # CALIB_FIX_ASPECT_RATIO with aspect 1, cornerSubPix (11, 11).
-    return calibrate_chessboard(left_images, (9, 6), 0.025, fix_aspect_ratio=True)
+    return calibrate_chessboard(left_images, (9, 6), 0.025, flags=CalibrationFlags(fix_aspect_ratio=True))
 
 
 def test_reproduces_opencv_reference(opencv_result):
@@ -121,7 +123,7 @@ def test_rendered_views_recover_the_rendering_camera():
     uv = cam.project(transform_points(poses[0], board_object_points(board, sq)))
     assert np.abs(corners - uv).max() < 0.2  # renderer and detector agree to 0.1 px
     # small rendered squares (20-40 px): a 11 x 11 window is fine, a 23 x 23 one spans corners
-    res = calibrate_chessboard(images, board, sq, subpix_half_window_px=5)
+    res = calibrate_chessboard(images, board, sq, corners=CornerOptions(subpix_half_window_px=5))
     assert res.success and res.n_views_used == 10
     assert res.rms_px < 0.1
     assert abs(res.camera.fx / cam.fx - 1) < 2e-3 and abs(res.camera.fy / cam.fy - 1) < 2e-3

@@ -34,7 +34,9 @@ from ..spatial import make_T
 from .pinhole import PinholeCamera
 
 __all__ = [
+    "CalibrationFlags",
     "CalibrationResult",
+    "CornerOptions",
     "board_object_points",
     "find_chessboard_corners",
     "calibrate_chessboard",
@@ -46,6 +48,58 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 _METHODS = ("classic", "sb")
+
+
+@dataclass(frozen=True)
+class CornerOptions:
+    """How :func:`calibrate_chessboard` finds the corners (see :func:`find_chessboard_corners`).
+
+    Attributes
+    ----------
+    method : ``"classic"`` (findChessboardCorners + cornerSubPix) or ``"sb"`` (sector-based).
+    subpix_half_window_px : cornerSubPix half window (``winSize``), px; classic method only.
+    """
+
+    method: str = "classic"
+    subpix_half_window_px: int = 11
+
+
+@dataclass(frozen=True)
+class CalibrationFlags:
+    """The OpenCV calibration flags of the same names (``cv2.CALIB_*``): what the calibration
+    keeps fixed.
+
+    Attributes
+    ----------
+    fix_aspect_ratio : keep fx / fy = 1 (``CALIB_FIX_ASPECT_RATIO``; the flag OpenCV used for
+        its ``left_intrinsics.yml``).
+    zero_tangent_dist : p1 = p2 = 0 (``CALIB_ZERO_TANGENT_DIST``).
+    fix_k3 : k3 = 0 (``CALIB_FIX_K3``).
+    fix_principal_point : principal point at the image centre (``CALIB_FIX_PRINCIPAL_POINT``).
+
+    Examples
+    --------
+    >>> CalibrationFlags(zero_tangent_dist=True, fix_k3=True).cv_flags() == cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K3
+    True
+    """
+
+    fix_aspect_ratio: bool = False
+    zero_tangent_dist: bool = False
+    fix_k3: bool = False
+    fix_principal_point: bool = False
+
+    def cv_flags(self) -> int:
+        """The flags as the bit mask ``cv2.calibrateCamera`` takes."""
+        flags = 0
+        if self.fix_aspect_ratio:
+            flags |= cv2.CALIB_FIX_ASPECT_RATIO
+        if self.zero_tangent_dist:
+            flags |= cv2.CALIB_ZERO_TANGENT_DIST
+        if self.fix_k3:
+            flags |= cv2.CALIB_FIX_K3
+        if self.fix_principal_point:
+            flags |= cv2.CALIB_FIX_PRINCIPAL_POINT
+        return flags
 
 
 @dataclass(frozen=True)
@@ -277,10 +331,7 @@ def calibrate_from_points(
     image_points: Sequence[np.ndarray],
     image_size: tuple[int, int],
     *,
-    fix_aspect_ratio: bool = False,
-    zero_tangent_dist: bool = False,
-    fix_k3: bool = False,
-    fix_principal_point: bool = False,
+    flags: CalibrationFlags = CalibrationFlags(),
 ) -> CalibrationResult:
     """Calibrate from known 3-D/2-D correspondences (``cv2.calibrateCameraExtended``).
 
@@ -289,9 +340,7 @@ def calibrate_from_points(
     object_points : per view, (N, 3) points in the target frame, m (planar: Z = 0).
     image_points : per view, (N, 2) their pixels.
     image_size : (width, height), px.
-    fix_aspect_ratio : keep fx / fy = 1 (OpenCV ``CALIB_FIX_ASPECT_RATIO``; the flag OpenCV
-        used for its ``left_intrinsics.yml``).
-    zero_tangent_dist, fix_k3, fix_principal_point : the OpenCV flags of the same names.
+    flags : what the calibration keeps fixed (OpenCV's flags; none by default).
 
     Returns
     -------
@@ -307,7 +356,7 @@ def calibrate_from_points(
     >>> poses = [make_T(rotx(a) @ roty(b), [-0.08, -0.05, 0.5])
     ...          for a, b in [(0.3, 0.0), (-0.3, 0.2), (0.1, -0.4), (0.0, 0.3)]]
     >>> res = calibrate_from_points([board] * 4, [cam.project(transform_points(T, board)) for T in poses],
-    ...                             (640, 480), zero_tangent_dist=True, fix_k3=True)
+    ...                             (640, 480), flags=CalibrationFlags(zero_tangent_dist=True, fix_k3=True))
     >>> res.success, [round(float(x), 1) for x in (res.camera.fx, res.camera.fy, res.camera.cx, res.camera.cy)]
     (True, [500.0, 500.0, 320.0, 240.0])
     >>> calibrate_from_points([board] * 2, [cam.project(transform_points(T, board)) for T in poses[:2]], (640, 480)).reason
@@ -331,20 +380,11 @@ def calibrate_from_points(
         )
     obj = [np.asarray(o, dtype=np.float32).reshape(-1, 1, 3) for o in object_points]
     img = [np.asarray(p, dtype=np.float32).reshape(-1, 1, 2) for p in image_points]
-    flags = 0
-    if fix_aspect_ratio:
-        flags |= cv2.CALIB_FIX_ASPECT_RATIO
-    if zero_tangent_dist:
-        flags |= cv2.CALIB_ZERO_TANGENT_DIST
-    if fix_k3:
-        flags |= cv2.CALIB_FIX_K3
-    if fix_principal_point:
-        flags |= cv2.CALIB_FIX_PRINCIPAL_POINT
     # The initial guess only matters with FIX_ASPECT_RATIO (fx/fy is taken from it): 1.
     K0 = np.eye(3)
     d0 = np.zeros(5)
     rms, K, dist, rvecs, tvecs, _, _, per_view = cv2.calibrateCameraExtended(
-        obj, img, (width, height), K0, d0, flags=flags
+        obj, img, (width, height), K0, d0, flags=flags.cv_flags()
     )
     # Pixel-centre convention is shared with PinholeCamera: cx, cy are used as they are.
     camera = PinholeCamera.from_K(K, width, height, np.ravel(dist)[:5])
@@ -369,12 +409,8 @@ def calibrate_chessboard(
     board: tuple[int, int],
     square_m: float,
     *,
-    method: str = "classic",
-    subpix_half_window_px: int = 11,
-    fix_aspect_ratio: bool = False,
-    zero_tangent_dist: bool = False,
-    fix_k3: bool = False,
-    fix_principal_point: bool = False,
+    corners: CornerOptions = CornerOptions(),
+    flags: CalibrationFlags = CalibrationFlags(),
     min_views: int = 3,
 ) -> CalibrationResult:
     """Calibrate a camera from chessboard views (report 003, sec. II.1).
@@ -384,9 +420,8 @@ def calibrate_chessboard(
     images : sequence of (H, W) grey or (H, W, 3) RGB uint8 images, all the same size.
     board : (cols, rows) inner corners (e.g. (9, 6) for a 10 x 7-square board).
     square_m : side of one square, m (sets the scale of the extrinsics only).
-    method, subpix_half_window_px : corner detector, see :func:`find_chessboard_corners`.
-    fix_aspect_ratio, zero_tangent_dist, fix_k3, fix_principal_point : OpenCV calibration
-        flags, see :func:`calibrate_from_points`.
+    corners : the corner detector's options (:class:`CornerOptions`).
+    flags : what the calibration keeps fixed (:class:`CalibrationFlags`).
     min_views : fewest views with a detected board for a calibration (>= 3).
 
     Returns
@@ -410,7 +445,7 @@ def calibrate_chessboard(
     model = board_object_points((cols, rows), square_m)
     used, rejected, pts = [], [], []
     for i, g in enumerate(grays):
-        c = find_chessboard_corners(g, (cols, rows), method=method, subpix_half_window_px=subpix_half_window_px)
+        c = find_chessboard_corners(g, (cols, rows), method=corners.method, subpix_half_window_px=corners.subpix_half_window_px)
         if c is None:
             log.info("view %d: no %dx%d chessboard found", i, cols, rows)
             rejected.append(i)
@@ -426,11 +461,7 @@ def calibrate_chessboard(
             used=tuple(used),
             rejected=tuple(rejected),
         )
-    res = calibrate_from_points(
-        [model] * len(pts), pts, (w, h),
-        fix_aspect_ratio=fix_aspect_ratio, zero_tangent_dist=zero_tangent_dist,
-        fix_k3=fix_k3, fix_principal_point=fix_principal_point,
-    )
+    res = calibrate_from_points([model] * len(pts), pts, (w, h), flags=flags)
     return CalibrationResult(
         success=res.success,
         reason=res.reason,

@@ -20,7 +20,7 @@ import cv2
 from rich.console import Console
 from rich.table import Table
 
-from ..camera.calibration import CalibrationResult, calibrate_chessboard, parse_board
+from ..camera.calibration import CalibrationFlags, CalibrationResult, CornerOptions, calibrate_chessboard, parse_board
 
 NAME = "calibrate"
 HELP = "calibrate a camera's intrinsics from chessboard images (OpenCV)"
@@ -101,9 +101,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     res = calibrate_chessboard(
         images, board, args.square_m,
-        method=getattr(args, "method", "classic"),
-        subpix_half_window_px=getattr(args, "subpix_half_window", 11),
-        fix_aspect_ratio=getattr(args, "fix_aspect_ratio", False),
+        corners=CornerOptions(method=getattr(args, "method", "classic"),
+                              subpix_half_window_px=getattr(args, "subpix_half_window", 11)),
+        flags=CalibrationFlags(fix_aspect_ratio=getattr(args, "fix_aspect_ratio", False)),
     )
     data = res.to_dict()
     data["board_cols_rows"] = list(board)
