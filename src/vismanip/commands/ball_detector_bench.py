@@ -62,6 +62,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _noisy(rgb: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
+    """``rgb`` with Gaussian pixel noise of ``sigma`` grey levels, rounded and clipped to uint8."""
     if sigma <= 0:
         return rgb
     return np.clip(np.rint(rgb + rng.normal(0.0, sigma, rgb.shape)), 0, 255).astype(np.uint8)
@@ -79,6 +80,7 @@ def _methods(rgb: np.ndarray, cam) -> tuple[dict[str, np.ndarray], object]:
 
 
 def _cpu_ms(f, repeats: int) -> float:
+    """Median CPU time of one call of ``f`` (ms), over ``repeats`` samples of 5 calls, after a warm-up call."""
     f()
     samples = []
     for _ in range(repeats):
@@ -89,8 +91,9 @@ def _cpu_ms(f, repeats: int) -> float:
     return float(np.median(samples))
 
 
-def _parse_distances(args: argparse.Namespace, err: Console) -> list[float] | None:
-    """The checked ``--distances`` (m), or None after printing what is wrong with the arguments."""
+def _checked_distances(args: argparse.Namespace, err: Console) -> list[float] | None:
+    """The ``--distances`` (m) once all the arguments are checked, or None after printing what
+    is wrong with them."""
     try:
         distances = [float(x) for x in str(args.distances).split(",") if x.strip()]
     except ValueError:
@@ -235,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``vismanip ball-detector-bench``; returns the exit status."""
     out = Console()
     err = Console(stderr=True, soft_wrap=True)
-    distances = _parse_distances(args, err)
+    distances = _checked_distances(args, err)
     if distances is None:
         return 2
     rng = np.random.default_rng(args.seed)

@@ -72,6 +72,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _camera(args: argparse.Namespace, width: int, height: int) -> PinholeCamera:
+    """The intrinsics of the options, or the thesis' Kinect (scaled to the image) without ``--fx``."""
     if args.fx is None:
         cam = kinect_thesis_camera()
         if (cam.width, cam.height) != (width, height):
@@ -84,6 +85,7 @@ def _camera(args: argparse.Namespace, width: int, height: int) -> PinholeCamera:
 
 
 def _read(path: str, flags: int):
+    """``(image or None, why it could not be read)`` of ``cv2.imread(path, flags)``."""
     p = Path(path)
     img = cv2.imread(str(p), flags) if p.is_file() else None
     why = "no such file" if not p.exists() else "not an image OpenCV can read"

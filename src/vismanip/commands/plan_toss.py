@@ -58,6 +58,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _stats(x: list[float]) -> dict:
+    """Count, mean, median and max of ``x`` (NaN when empty)."""
     a = np.asarray(x, dtype=float)
     if a.size == 0:
         return {"n": 0, "mean": math.nan, "median": math.nan, "max": math.nan}
@@ -65,6 +66,8 @@ def _stats(x: list[float]) -> dict:
 
 
 def _track(spec, plan, model, cup, dt_nominal: float, cup_r: float, ball_r: float) -> dict:
+    """Execute ``plan`` with the computed-torque LQR on the numpy dynamics (release on a control
+    tick near ``dt_nominal`` s) and fly the achieved release state to the cup."""
     tr = plan.trajectory
     dt = tr.t_release_s / max(1, round(tr.t_release_s / dt_nominal))  # release on a control tick
     Q, R = bryson_weights([0.01] * spec.n, [0.5] * spec.n, list(spec.torque_max))
