@@ -36,7 +36,11 @@ def _module_names() -> list[str]:
     for pkg_name in ALGORITHM_PACKAGES:
         pkg = importlib.import_module(pkg_name)
         names.append(pkg_name)
-        names += sorted(m.name for m in pkgutil.walk_packages(pkg.__path__, prefix=f"{pkg_name}."))
+        # a subpackage that fails to import is kept (walk_packages would skip it silently): its
+        # test then fails with the import error
+        broken: list[str] = []
+        found = [m.name for m in pkgutil.walk_packages(pkg.__path__, prefix=f"{pkg_name}.", onerror=broken.append)]
+        names += sorted(set(found) | set(broken))
     return names
 
 
