@@ -1,4 +1,5 @@
-"""Cramér-Rao bound of the catch point: Jacobians, Monte Carlo of the estimator, issue-3 numbers."""
+"""Cramér-Rao bound of the catch point: Jacobians, Monte Carlo of the estimator, the reference
+bounds of the straight-at-the-camera throw."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from vismanip.estimation.crb import catch_point_crb, pixel_measurements
 from vismanip.estimation.flight_sensitivity import propagate_with_sensitivity
 from vismanip.estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
 
-STANDARD = MonocularThrowConfig()  # issue-3 geometry, see synthetic_throw's module doc
+STANDARD = MonocularThrowConfig()  # the straight-at-the-camera throw, see synthetic_throw's module doc
 
 
 def _bound(th, **kw):
@@ -62,9 +63,9 @@ def test_bound_matches_monte_carlo_of_the_nonlinear_estimator():
     assert 0.8 < rms / bound < 1.2, (rms, bound)  # an efficient estimator sits on the bound
 
 
-def test_issue3_bounds_are_reproduced(capsys):
-    """Issue 3 (planning): 0.5 px at 60 Hz, 0.3 s before arrival: ~39 cm rotating only, ~3 cm
-    translating sideways at 0.5 m/s, ~2.5 cm with the apparent radius (0.3 px); 2-6 mm at 0.1 s."""
+def test_reference_bounds_are_reproduced(capsys):
+    """The reference bounds (synthetic_throw): 0.5 px at 60 Hz, 0.3 s before arrival: ~39 cm
+    rotating only, ~3 cm translating sideways at 0.5 m/s, ~2.5 cm with the apparent radius (0.3 px); 2-6 mm at 0.1 s."""
     rot = _bound(simulate_monocular_throw(STANDARD))
     trans = _bound(simulate_monocular_throw(replace(STANDARD, side_speed_mps=0.5)))
     th = simulate_monocular_throw(STANDARD)

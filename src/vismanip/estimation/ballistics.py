@@ -33,6 +33,11 @@ def drag_constant(radius_m: float, mass_kg: float, drag_coefficient: float, air_
     """Drag constant ``k = rho Cd A / (2 m)`` (1/m) of a sphere, ``A = pi r^2``.
 
     The drag force is ``F = -1/2 rho Cd A |v| v``, so the deceleration is ``k |v| v``.
+
+    A ping-pong ball (40 mm, 2.7 g, Cd 0.45) in air of 1.2 kg/m^3:
+
+    >>> round(drag_constant(0.02, 0.0027, 0.45, 1.2), 4)
+    0.1257
     """
     if radius_m <= 0 or mass_kg <= 0:
         raise ValueError(f"drag_constant: radius_m and mass_kg must be > 0, got {radius_m!r}, {mass_kg!r}")
@@ -100,6 +105,18 @@ class BallisticModel:
         Returns
         -------
         p, v : (N, 3) each (or (3,) for a scalar time).
+
+        Examples
+        --------
+        Half a second of flight, without drag (the parabola) and with ``k = 0.1`` 1/m:
+
+        >>> p0, v0 = np.zeros(3), np.array([1.0, 0.0, 2.0])
+        >>> p, v = BallisticModel(drag_k=0.0).propagate(p0, v0, 0.5)
+        >>> (np.round(p, 4) + 0.0).tolist(), (np.round(v, 4) + 0.0).tolist()
+        ([0.5, 0.0, -0.2263], [1.0, 0.0, -2.905])
+        >>> p, v = BallisticModel(drag_k=0.1).propagate(p0, v0, 0.5)
+        >>> (np.round(p, 4) + 0.0).tolist()
+        [0.4818, 0.0, -0.2334]
         """
         p0 = np.asarray(p0, dtype=float)
         v0 = np.asarray(v0, dtype=float)

@@ -118,6 +118,14 @@ def nearest_point_on_conic(C: np.ndarray, p: np.ndarray, same_branch_as: np.ndar
     (``q = R^T p``, ``g = R^T b``); putting that into the conic and clearing denominators
     gives a quartic in mu. Where ``1 + mu l_i = 0`` (p on a symmetry axis) y_i is free and is
     solved from the conic directly. Each candidate is polished with Newton's method.
+
+    Examples
+    --------
+    The unit circle ``u^2 + v^2 - 1 = 0`` seen from (2, 0):
+
+    >>> res = nearest_point_on_conic(np.diag([1.0, 1.0, -1.0]), np.array([2.0, 0.0]))
+    >>> res.success, res.uv.tolist(), res.distance_px
+    (True, [1.0, 0.0], 1.0)
     """
     C = np.asarray(C, dtype=float)
     p = np.asarray(p, dtype=float).ravel()

@@ -311,6 +311,17 @@ def fit_model1(
     moved to their weighted centroid and scaled to unit RMS radius (Hartley's normalisation: a
     similarity, field practice for algebraic conic fits; without it the columns differ by
     ~1e5 and the SVD loses digits).
+
+    Examples
+    --------
+    Eight points on an ellipse (semi-axes 100 and 50 px about (320, 240)) are fitted exactly:
+
+    >>> th = np.linspace(0.0, 2.0, 8)
+    >>> fit = fit_model1(np.column_stack([320 + 100 * np.cos(th), 240 + 50 * np.sin(th)]))
+    >>> fit.success, fit.curve.kind, bool(fit.rms_px < 1e-9)
+    (True, 'ellipse', True)
+    >>> np.round(fit.curve.closest([520.0, 240.0]).uv, 6).tolist()
+    [420.0, 240.0]
     """
     uv, w = _check_points(uv, weights)
     n = len(uv)

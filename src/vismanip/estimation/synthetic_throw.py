@@ -1,12 +1,15 @@
 """Synthetic monocular throws: true flight, camera path and pixel measurements.
 
 For tests and benchmarks of the trajectory estimators and the Cramér-Rao bound. The default
-geometry is the one used to reproduce the bounds quoted in issue 3 (a ball thrown nearly
-straight at an in-hand camera): launch at (3.5, 0, 1.3) m, arrival at (0.55, 0, 0.55) m after
-0.9 s (a tennis ball, k = 0.02 1/m), a 640x480 camera with a 60 deg vertical field of view
-(fx = 415.7 px) whose centre starts 0.25 m from the arrival point, 30 deg below the horizontal
-on the thrower's side, always looking at the ball (orientation from ``look_at``), optionally
-translating sideways (along world y) at ``side_speed_mps``.
+geometry is a ball thrown nearly straight at an in-hand camera, the hard case of the lecture's
+catcher (lecture 000, "3D Monocular Robotic Ball Catching"), with which the bound comes out at
+about 39 cm 0.3 s before arrival for a camera that only rotates, about 3 cm when it also
+translates sideways at 0.5 m/s, and 2-6 mm at 0.1 s (0.5 px centroid noise at 60 Hz): launch
+at (3.5, 0, 1.3) m, arrival at (0.55, 0, 0.55) m after 0.9 s (a tennis ball, k = 0.02 1/m), a
+640x480 camera with a 60 deg vertical field of view (fx = 415.7 px) whose centre starts 0.25 m
+from the arrival point, 30 deg below the horizontal on the thrower's side, always looking at
+the ball (orientation from ``look_at``), optionally translating sideways (along world y) at
+``side_speed_mps``.
 """
 
 from __future__ import annotations

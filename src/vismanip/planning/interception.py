@@ -105,6 +105,13 @@ def predict_position(
     Returns
     -------
     (3,) or (N, 3) positions, m.
+
+    Examples
+    --------
+    The thesis' reaction interval t = 0.1 s:
+
+    >>> (np.round(predict_position([0.0, 0.0, 1.0], [1.0, 0.0, 2.0], 0.1), 5) + 0.0).tolist()
+    [0.1, 0.0, 1.15095]
     """
     p0 = np.asarray(p0_world, dtype=float)
     v0 = np.asarray(v0_world, dtype=float)

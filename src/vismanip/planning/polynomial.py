@@ -123,6 +123,17 @@ def quintic(
     Returns
     -------
     Quintic
+
+    Examples
+    --------
+    Rest to rest over 1 m in 2 s: halfway at mid-time, with the peak speed 15/8 of the mean.
+
+    >>> q = quintic([0.0], [1.0], 2.0)
+    >>> p, v, a = q.evaluate(1.0)
+    >>> [round(float(x[0]), 9) + 0.0 for x in (p, v, a)]
+    [0.5, 0.9375, 0.0]
+    >>> [round(float(x[0]), 9) + 0.0 for x in q.evaluate(q.t_end)]
+    [1.0, 0.0, 0.0]
     """
     if not (np.isfinite(T) and T > 0):
         raise ValueError(f"quintic: expected a duration T > 0 s, got {T!r}")

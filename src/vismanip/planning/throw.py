@@ -48,6 +48,17 @@ def solve_launch_velocity(
     p_launch, p_arrival : (3,) world points, m.
     flight_time_s : time from launch to arrival, s (> 0).
     tol_m : accepted miss distance at the arrival time, m.
+
+    Examples
+    --------
+    Two metres along x in one second: drag-free the answer is the closed form, with drag
+    (``k = 0.1`` 1/m) the ball must leave faster and higher:
+
+    >>> solve_launch_velocity(BallisticModel(drag_k=0.0), np.zeros(3), [2.0, 0.0, 0.0], 1.0).v0.tolist()
+    [2.0, 0.0, 4.905]
+    >>> sol = solve_launch_velocity(BallisticModel(drag_k=0.1), np.zeros(3), [2.0, 0.0, 0.0], 1.0)
+    >>> sol.success, (np.round(sol.v0, 3) + 0.0).tolist()
+    (True, [2.362, 0.0, 5.279])
     """
     if not flight_time_s > 0:
         raise ValueError(f"solve_launch_velocity: flight_time_s must be > 0 s, got {flight_time_s!r}")

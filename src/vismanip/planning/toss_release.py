@@ -115,7 +115,11 @@ class ReleaseSolution:
 
 def max_release_speed(arm: PlanarArm, qd_max: Sequence[float]) -> float:
     """The report's V_max: ``sum_i qd_max_i R_i``, R_i the distance from pitch joint i to the
-    ee on the stretched arm (m/s); ``qd_max`` (3,) rad/s of the pitch joints."""
+    ee on the stretched arm (m/s); ``qd_max`` (3,) rad/s of the pitch joints.
+
+    >>> round(max_release_speed(PlanarArm(lengths=(0.1, 0.1, 0.1)), [1.0, 1.0, 1.0]), 9)
+    0.6
+    """
     l1, l2, l3 = arm.lengths
     R = np.array([l1 + l2 + l3, l2 + l3, l3])
     return float(np.dot(np.asarray(qd_max, dtype=float), R))
@@ -123,7 +127,11 @@ def max_release_speed(arm: PlanarArm, qd_max: Sequence[float]) -> float:
 
 def flight_time(p: np.ndarray, v_y: float, y_end: float, g: float = 9.81) -> float:
     """Eq. 22: drag-free time from the release ``p`` (2,) with vertical speed ``v_y`` to the
-    descending crossing of height ``y_end``, s (NaN when the ball never gets that high)."""
+    descending crossing of height ``y_end``, s (NaN when the ball never gets that high).
+
+    >>> round(flight_time(np.array([0.0, 0.3]), 1.0, 0.1), 4)
+    0.3281
+    """
     disc = v_y * v_y + 2.0 * g * (p[1] - y_end)
     if disc < 0:
         return float("nan")
@@ -288,6 +296,19 @@ def optimize_release(
     -------
     The distinct local solutions, lowest cost first; failures (with reasons) only when no
     start succeeded.
+
+    Examples
+    --------
+    The OpenManipulator-X towards a cup opening 0.6 m ahead, 0.1 m below the shoulder: the
+    cheapest release is on the stretched arm, perpendicular to it.
+
+    >>> from vismanip.robot.models import get_robot
+    >>> spec = get_robot("openmanipulator-x")
+    >>> arm = PlanarArm.from_spec(spec)
+    >>> v_max = max_release_speed(arm, spec.qd_max[list(arm.pitch_joints)])
+    >>> best = optimize_release(arm, [0.6, -0.1], TossConfig(), v_max=v_max, y_min=-0.03)[0]
+    >>> best.success, round(float(np.linalg.norm(best.p)), 4), bool(abs(best.p @ best.v) < 1e-6)
+    (True, 0.3802, True)
     """
     target = np.asarray(target, dtype=float)
     if target.shape != (2,):

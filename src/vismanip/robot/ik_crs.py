@@ -1,28 +1,9 @@
 """Analytic inverse kinematics of the CRS CataLyst-5, elbow up (papers/004, Ch. II, eqs. 31-44).
 
-The thesis' construction (Fig. 21, "elbow-up"):
-
-- eq. 31: the target tool position ``P = (x, y, z)`` in the world (= base) frame;
-- eq. 32: ``theta_1 = arctan(y / x)`` (implemented with ``atan2``: the arm has no lateral
-  offsets, d2 = d3 = d4 = 0, so the whole arm lies in the vertical plane through the waist
-  axis and P);
-- eqs. 33-34: the wrist ``O_w = P - d5 a`` with the approach vector ``a`` of the desired
-  orientation;
-- eqs. 35-37: the shoulder ``O_1 = (0, 0, d1)``, ``r = O_w - O_1`` and its length ``|r|``;
-- eq. 38: the elbow angle from the law of cosines. The text prints
-  ``arccos((r^2 - a2^2 + a3^2) / (2 a2 a3))``; the law of cosines (and the thesis' own
-  eq. 41, which is the same triangle) needs ``(r^2 - a2^2 - a3^2) / (2 a2 a3)``: a sign typo,
-  fixed here;
-- eqs. 39-40: ``S = |ow3 - d1|``, ``alpha = arcsin(S / r)``, the elevation of ``r``; we keep
-  the sign (``alpha = atan2(ow3 - d1, rho)``), which equals the thesis' value whenever the
-  wrist is above the shoulder (true over the whole working volume) and stays right below it;
-- eq. 41: ``beta = arccos(r / (a2 + a3))``, the angle between ``r`` and the upper arm; that
-  is the isosceles case (a2 = a3 = 254 mm) of ``arccos((a2^2 + r^2 - a3^2) / (2 a2 r))``, used
-  here so that the effective forearm of :func:`crs_ik_position` (a3 != a2) is handled too;
-- eqs. 42-43: ``theta_2 = alpha - beta`` in Fig. 21's angle convention, which we cannot see;
-  in the DH coordinates of Table 5 the elbow-up upper arm has elevation ``alpha + beta`` above
-  the horizontal, i.e. ``q2 = pi/2 - (alpha + beta)`` (q2 = 0: upper arm vertical, positive
-  leaning forward), and ``q3 = theta_3 - pi/2`` (the Table 5 offset of +pi/2).
+The thesis' construction (Fig. 21, "elbow-up"): theta_1 from the target position (eqs. 31-32,
+:func:`_theta1`), the wrist from the approach vector (eqs. 33-34, :func:`_pose_core`), the
+shoulder-elbow triangle for theta_2 and theta_3 (eqs. 35-43, :func:`_triangle`, with a sign
+typo of eq. 38 fixed), each equation beside the code.
 
 Two entry points:
 
@@ -104,15 +85,34 @@ def _limit_violations(spec: RobotSpec, q: np.ndarray, tol: float) -> tuple[str, 
 
 
 def _triangle(rho: float, h: float, L: float, elbow_sign: float) -> tuple[float, float, float] | None:
-    """Shoulder-elbow triangle (eqs. 36-43) in the arm plane.
+    """Shoulder-elbow triangle (eqs. 35-43) in the arm plane.
 
     ``rho`` (horizontal, along the arm plane's outward direction) and ``h`` (height above the
     shoulder) locate the point to reach; ``a2`` is the upper arm and ``L`` the (effective)
     forearm. Returns (upper-arm elevation, elbow angle theta_3e, |r|) or None when the point
     is out of reach. ``elbow_sign`` +1: elbow up (theta_3e >= 0), -1: elbow down.
+
+    - eqs. 35-37: the shoulder ``O_1 = (0, 0, d1)``, ``r = O_w - O_1`` and its length ``|r|``;
+    - eq. 38: the elbow angle from the law of cosines. The text prints
+      ``arccos((r^2 - a2^2 + a3^2) / (2 a2 a3))``; the law of cosines (and the thesis' own
+      eq. 41, which is the same triangle) needs ``(r^2 - a2^2 - a3^2) / (2 a2 a3)``: a sign
+      typo, fixed here;
+    - eqs. 39-40: ``S = |ow3 - d1|``, ``alpha = arcsin(S / r)``, the elevation of ``r``; we
+      keep the sign (``alpha = atan2(ow3 - d1, rho)``), which equals the thesis' value
+      whenever the wrist is above the shoulder (true over the whole working volume) and stays
+      right below it;
+    - eq. 41: ``beta = arccos(r / (a2 + a3))``, the angle between ``r`` and the upper arm;
+      that is the isosceles case (a2 = a3 = 254 mm) of
+      ``arccos((a2^2 + r^2 - a3^2) / (2 a2 r))``, used here so that the effective forearm of
+      :func:`crs_ik_position` (a3 != a2) is handled too;
+    - eqs. 42-43: ``theta_2 = alpha - beta`` in Fig. 21's angle convention, which we cannot
+      see; in the DH coordinates of Table 5 the elbow-up upper arm has elevation
+      ``alpha + beta`` above the horizontal, i.e. ``q2 = pi/2 - (alpha + beta)`` (q2 = 0:
+      upper arm vertical, positive leaning forward), and ``q3 = theta_3 - pi/2`` (the
+      Table 5 offset of +pi/2; both in :func:`_solve_planar`).
     """
     r = math.hypot(rho, h)  # eq. 37
-    c3 = (r * r - A2 * A2 - L * L) / (2.0 * A2 * L)  # eq. 38 (sign typo fixed, see module doc)
+    c3 = (r * r - A2 * A2 - L * L) / (2.0 * A2 * L)  # eq. 38 (sign typo fixed, see above)
     tol = 1e-12
     if c3 > 1.0 + tol or c3 < -1.0 - tol:
         return None
@@ -173,6 +173,9 @@ def _solve_planar(
 
 
 def _theta1(p: np.ndarray) -> float | None:
+    """Eqs. 31-32: ``theta_1 = arctan(y / x)`` of the target ``P = (x, y, z)`` (world = base
+    frame), with ``atan2``: the arm has no lateral offsets, d2 = d3 = d4 = 0, so the whole arm
+    lies in the vertical plane through the waist axis and P. None on the waist axis."""
     if math.hypot(p[0], p[1]) < 1e-9:
         return None
     return math.atan2(p[1], p[0])  # eq. 32
@@ -201,6 +204,14 @@ def crs_ik_position(
     Returns
     -------
     CrsIKResult. q5 does not move the tool point (it lies on the roll axis).
+
+    Examples
+    --------
+    The tool point at home, (413, 0, 508) mm, is the home pose q = 0:
+
+    >>> res = crs_ik_position(np.array([0.413, 0.0, 0.508]))
+    >>> res.success, res.reason, (np.round(res.q, 9) + 0.0).tolist()
+    (True, 'ok', [0.0, 0.0, 0.0, 0.0, 0.0])
     """
     spec = crs_catalyst5() if spec is None else spec
     p = _check_point("crs_ik_position: p_world", p_world)
@@ -227,7 +238,8 @@ def _wrap(angle: float) -> float:
 def _pose_core(
     spec: RobotSpec, p: np.ndarray, theta1: float, a: np.ndarray, elbow: Elbow, check_limits: bool, tol_rad: float
 ) -> CrsIKResult:
-    """Eqs. 33-44 for one theta_1: wrist O_w = P - d5 a, the triangle, then q4 from the pitch."""
+    """Eqs. 33-44 for one theta_1: the wrist ``O_w = P - d5 a`` (eqs. 33-34) with the approach
+    vector ``a`` of the desired orientation, the triangle, then q4 from the pitch."""
     e_r = np.array([math.cos(theta1), math.sin(theta1), 0.0])
     pitch = math.atan2(-float(a[2]), float(a @ e_r))  # the pitch q2 + q3 + q4 in this arm plane
     o_w = p - D5 * a  # eq. 34

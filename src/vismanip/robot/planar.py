@@ -227,6 +227,9 @@ def planar_fk(arm: PlanarArm, theta: np.ndarray) -> np.ndarray:
 
         x = l1 cos(t1) + l2 cos(t1 + t2) + l3 cos(t1 + t2 + t3)
         y = l1 sin(t1) + l2 sin(t1 + t2) + l3 sin(t1 + t2 + t3)
+
+    >>> np.round(planar_fk(PlanarArm(lengths=(0.1, 0.1, 0.1)), np.zeros(3)), 9).tolist()
+    [0.3, 0.0, 0.0]
     """
     t1, t2, t3 = as_vector("theta", theta, 3, finite=False)
     l1, l2, l3 = arm.lengths

@@ -28,24 +28,9 @@ on RGBD data", M.Sc. thesis, University of North Dakota (papers/004 in /work/sha
   0.180 x 0.540 x 0.360 m (x, y, z) centred at the tool's home position.
 - Table 6: Cartesian speed and acceleration limits of the equipment (mm/s, mm/s^2).
 
-Joint speed / acceleration limits: the thesis gives no joint limits, only the Cartesian ones
-of Table 6 (30 m/s; 30 / 60 / 60 m/s^2 along x / y / z), which its saturation blocks and its
-Ch. IV volume analysis use. The default limits (``limits="a255-speed"``) combine:
-
-- joint *speeds* of the closely related CRS A255 (same maker, 5 axes, same C500C controller;
-  FACTS.md, A255 user guide): 3.67 rad/s (210 deg/s) for waist, shoulder and elbow, 11.8 rad/s
-  for wrist pitch, 23.6 rad/s for tool roll - the issue's instruction, no Catalyst-5 figure
-  having been found;
-- joint *accelerations* of joints 1-3 implied by Table 6 at home (:func:`table6_joint_limits`:
-  145 / 118 / 145 rad/s^2), the wrist keeping the A255's default 8.7 rad/s^2.
-
-Two variants: ``"a255"`` is the A255 proxy throughout (its default acceleration 8.7 rad/s^2 for
-all joints: the tool then moves about 2 cm in the thesis' 0.1 s), ``"table6"`` derives both the
-speeds and the accelerations of joints 1-3 from Table 6 (about 73 rad/s: no speed cap in
-effect). Neither is the CataLyst-5's own published joint limit.
-
-Link masses: approximate (no published figures found): an A255-class arm of about 17 kg,
-split over the links by their size. Treat them as placeholders for the simulator.
+Joint speed / acceleration limits: the thesis gives none, only the Cartesian ones of Table 6;
+the three variants (:data:`LIMIT_KINDS`) are described beside :func:`_limits`. Link masses
+are approximate placeholders for the simulator (:data:`CRS_MASSES`).
 """
 
 from __future__ import annotations
@@ -99,7 +84,8 @@ CRS_A255_QD_MAX = (3.67, 3.67, 3.67, 11.8, 23.6)
 # all five).
 CRS_A255_QDD_MAX = (8.7, 8.7, 8.7, 8.7, 8.7)
 
-# Approximate link masses (kg), about 17 kg in all for an A255-class arm. Not published.
+# Approximate link masses (kg): no published figures found; an A255-class arm of about 17 kg,
+# split over the links by their size. Placeholders for the simulator.
 CRS_MASSES = (5.0, 4.0, 3.0, 1.0, 0.5)
 CRS_LINK_RADII = (0.07, 0.05, 0.045, 0.035, 0.03)
 
@@ -185,6 +171,22 @@ LIMIT_KINDS = ("a255-speed", "a255", "table6")
 
 
 def _limits(kind: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Joint speed (rad/s) and acceleration (rad/s^2) limits of the variant ``kind``.
+
+    The thesis gives no joint limits, only the Cartesian ones of Table 6 (30 m/s; 30 / 60 /
+    60 m/s^2 along x / y / z), which its saturation blocks and its Ch. IV volume analysis use.
+    The default ``"a255-speed"`` combines the joint *speeds* of the closely related CRS A255
+    (same maker, 5 axes, same C500C controller; FACTS.md, A255 user guide): 3.67 rad/s
+    (210 deg/s) for waist, shoulder and elbow, 11.8 rad/s for wrist pitch, 23.6 rad/s for tool
+    roll (a proxy, no Catalyst-5 figure having been found), with the joint *accelerations* of
+    joints 1-3 implied by Table 6 at home (:func:`table6_joint_limits`: 145 / 118 / 145
+    rad/s^2), the wrist keeping the A255's default 8.7 rad/s^2.
+
+    ``"a255"`` is the A255 proxy throughout (its default acceleration 8.7 rad/s^2 for all
+    joints: the tool then moves about 2 cm in the thesis' 0.1 s); ``"table6"`` derives both
+    the speeds and the accelerations of joints 1-3 from Table 6 (about 73 rad/s: no speed cap
+    in effect). None is the CataLyst-5's own published joint limit.
+    """
     if kind == "a255-speed":
         return CRS_A255_QD_MAX, table6_joint_limits()[1]
     if kind == "a255":
