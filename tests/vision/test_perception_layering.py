@@ -1,4 +1,4 @@
-"""House rules for the perception modules: no MuJoCo anywhere, Open3D only in vision.pointcloud."""
+"""House rules for the perception modules: no MuJoCo anywhere, Open3D only in vision.pointcloud (its _open3d)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,12 @@ MODULES = [
     "vismanip.vision.cup_detector",
     "vismanip.vision.synthetic",
     "vismanip.vision.pointcloud",
+    "vismanip.vision.pointcloud.conversion",
+    "vismanip.vision.pointcloud.plane",
+    "vismanip.vision.pointcloud.features",
+    "vismanip.vision.pointcloud.registration",
+    "vismanip.vision.pointcloud.cup_model",
+    "vismanip.vision.pointcloud.cup_pose",
 ]
 
 
@@ -42,7 +48,7 @@ def test_only_pointcloud_imports_open3d():
     offenders = [
         str(p.relative_to(root))
         for p in root.rglob("*.py")
-        if "open3d" in p.read_text() and p.name != "pointcloud.py"
+        if "open3d" in p.read_text() and p.relative_to(root).as_posix() != "vision/pointcloud/_open3d.py"
         and any(line.lstrip().startswith(("import open3d", "from open3d")) for line in p.read_text().splitlines())
     ]
     assert offenders == []

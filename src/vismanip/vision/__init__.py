@@ -2,7 +2,7 @@
 
 Submodules are imported explicitly (``from vismanip.vision.aruco import ...``); this package
 re-exports nothing, so that importing one detector does not pull in the others' dependencies.
-In particular :mod:`vismanip.vision.pointcloud` is the only module that imports Open3D, and it
+In particular :mod:`vismanip.vision.pointcloud` is the only package that imports Open3D, and it
 does so lazily.
 
 - :mod:`~vismanip.vision.aruco`: ArUco detection (OpenCV class API), marker pose by IPPE,

@@ -119,17 +119,8 @@ def render_blurred_object(
         img = img + rng.normal(0.0, rgb_noise_sigma, img.shape)
     rgb = np.clip(np.rint(img), 0, 255).astype(np.uint8)
     # the depth image, once, without blur, at the exposure fraction depth_fraction
-    t_d = (depth_fraction - 0.5) * T
-    st_d = _image_state(camera, p_mid + v * t_d, shape, size_m)
-    H, W = camera.height, camera.width
-    vv, uu = np.mgrid[0:H, 0:W]
-    ins = _inside(shape, uu - st_d.u, vv - st_d.v, st_d.half_u, st_d.half_v, box_angle_rad)
-    depth = np.full((H, W), float(background_depth_m))
-    depth[ins] = st_d.p[2]
-    if depth_noise_coeff > 0:
-        depth = depth + rng.normal(0.0, 1.0, depth.shape) * depth_noise_coeff * depth**2
-    lo, hi = depth_range_m
-    depth[(depth < lo) | (depth > hi)] = np.nan
+    st_d = _image_state(camera, p_mid + v * ((depth_fraction - 0.5) * T), shape, size_m)
+    depth = _render_depth(camera, st_d, shape, box_angle_rad, background_depth_m, depth_noise_coeff, depth_range_m, rng)
     # ``blur_px`` is the full exposure's (the K renders span (K - 1) / K of it)
     p_start, p_end = p_mid - v * T / 2, p_mid + v * T / 2
     blur = np.array(
@@ -159,6 +150,24 @@ def _image_state(camera: PinholeCamera, p: np.ndarray, shape: str, size_m: tuple
     half_u = camera.fx * 0.5 * size_m[0] / p[2]
     half_v = camera.fy * 0.5 * (size_m[0] if shape == "disc" else size_m[1]) / p[2]
     return _ImageState(p=p, u=u, v=w, half_u=half_u, half_v=half_v)
+
+
+def _render_depth(
+    camera: PinholeCamera, st: _ImageState, shape: str, box_angle_rad: float, background_depth_m: float,
+    depth_noise_coeff: float, depth_range_m: tuple[float, float], rng: np.random.Generator,
+) -> np.ndarray:
+    """(H, W) depth, m: pixel centres inside the object take its depth, the rest the
+    background's; Kinect-like noise ``sigma = coeff z^2``; NaN outside ``depth_range_m``."""
+    H, W = camera.height, camera.width
+    vv, uu = np.mgrid[0:H, 0:W]
+    ins = _inside(shape, uu - st.u, vv - st.v, st.half_u, st.half_v, box_angle_rad)
+    depth = np.full((H, W), float(background_depth_m))
+    depth[ins] = st.p[2]
+    if depth_noise_coeff > 0:
+        depth = depth + rng.normal(0.0, 1.0, depth.shape) * depth_noise_coeff * depth**2
+    lo, hi = depth_range_m
+    depth[(depth < lo) | (depth > hi)] = np.nan
+    return depth
 
 
 def _coverage(camera: PinholeCamera, states: list[_ImageState], shape: str, box_angle_rad: float, supersample: int) -> np.ndarray:
