@@ -58,6 +58,7 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _cases(args: argparse.Namespace) -> dict[str, tuple[MonocularThrowConfig, bool]]:
+    """The three cases: name -> (throw and camera, whether the estimators use the apparent radius)."""
     base = MonocularThrowConfig(rate_hz=float(args.rate_hz))
     return {
         "rotate": (base, False),
@@ -67,6 +68,7 @@ def _cases(args: argparse.Namespace) -> dict[str, tuple[MonocularThrowConfig, bo
 
 
 def _timing(th, sigma_px: float, sigma_r: float | None, rng: np.random.Generator) -> dict:
+    """Time per update (ms, CPU and wall clock) of the frame-by-frame estimator on one noisy throw."""
     cfg = BallisticFitConfig(ball_radius_m=th.ball_radius_m if sigma_r is not None else None)
     inc = IncrementalBallisticEstimator(th.model, cfg)
     uv = th.uv + rng.normal(0.0, sigma_px, th.uv.shape)
@@ -93,57 +95,69 @@ def _timing(th, sigma_px: float, sigma_r: float | None, rng: np.random.Generator
     }
 
 
-def run(args: argparse.Namespace) -> int:
-    """Run ``vismanip throw-bound``; returns the exit status."""
-    out = Console()
-    err = Console(stderr=True, soft_wrap=True)
+def _check_args(args: argparse.Namespace, err: Console) -> bool:
+    """True when the arguments are valid; otherwise prints what is wrong and returns False."""
     for name in ("sigma_px", "sigma_radius_px", "rate_hz"):
         if not getattr(args, name) > 0:
             err.print(f"[red]error:[/red] --{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
-            return 2
+            return False
     if args.trials < 0:
         err.print(f"[red]error:[/red] --trials: expected a count >= 0, got {args.trials!r}")
-        return 2
-    rng = np.random.default_rng(args.seed)
-    results: dict[str, dict] = {}
-    for name, (cfg, radius) in _cases(args).items():
-        th = simulate_monocular_throw(cfg)
-        sig_r = float(args.sigma_radius_px) if radius else None
-        kw = {"ball_radius_m": th.ball_radius_m, "sigma_radius_px": sig_r} if radius else {}
-        bound = catch_point_crb(th.p0, th.v0, 0.0, th.t_s, th.T_world_cam, th.camera, float(args.sigma_px),
-                                th.t_arrival_s, model=th.model, **kw)
-        res: dict = {"crb_m": {f"{c:g}": bound.bound_before_arrival(c) for c in CUTOFFS_S}}
-        if args.trials:
-            fit_cfg = BallisticFitConfig(ball_radius_m=th.ball_radius_m if radius else None)
-            lin_err = {c: [] for c in CUTOFFS_S}
-            nl_err = {c: [] for c in CUTOFFS_S}
-            failed = {c: 0 for c in CUTOFFS_S}
-            for _ in range(args.trials):
-                for c in CUTOFFS_S:
-                    obs = th.rays(rng, float(args.sigma_px), sigma_radius_px=sig_r, until_s=th.t_arrival_s - c)
-                    est = fit_rays(obs, th.model, fit_cfg)
-                    if not est.success:
-                        failed[c] += 1
-                        continue
-                    nl_err[c].append(np.linalg.norm(est.predict_at(th.t_arrival_s).p - th.p_arrival))
-                    lin = est.linear
-                    p_lin = th.model.positions(lin.p0, lin.v0, np.array([th.t_arrival_s]), lin.t0_s)[0]
-                    lin_err[c].append(np.linalg.norm(p_lin - th.p_arrival))
+        return False
+    return True
 
-            def rms(v):
-                return float(np.sqrt(np.mean(np.square(v)))) if v else float("nan")
 
-            def med(v):
-                return float(np.median(v)) if v else float("nan")
+def _monte_carlo(th, radius: bool, sig_r: float | None, args: argparse.Namespace, rng: np.random.Generator) -> dict:
+    """RMS and median catch-point errors (m) of the nonlinear fit and RMS of its linear start
+    over ``args.trials`` noisy trials, and the failed fits, per cut-off before arrival."""
+    fit_cfg = BallisticFitConfig(ball_radius_m=th.ball_radius_m if radius else None)
+    lin_err = {c: [] for c in CUTOFFS_S}
+    nl_err = {c: [] for c in CUTOFFS_S}
+    failed = {c: 0 for c in CUTOFFS_S}
+    for _ in range(args.trials):
+        for c in CUTOFFS_S:
+            obs = th.rays(rng, float(args.sigma_px), sigma_radius_px=sig_r, until_s=th.t_arrival_s - c)
+            est = fit_rays(obs, th.model, fit_cfg)
+            if not est.success:
+                failed[c] += 1
+                continue
+            nl_err[c].append(np.linalg.norm(est.predict_at(th.t_arrival_s).p - th.p_arrival))
+            lin = est.linear
+            p_lin = th.model.positions(lin.p0, lin.v0, np.array([th.t_arrival_s]), lin.t0_s)[0]
+            lin_err[c].append(np.linalg.norm(p_lin - th.p_arrival))
 
-            res["nonlinear_rms_m"] = {f"{c:g}": rms(nl_err[c]) for c in CUTOFFS_S}
-            res["nonlinear_median_m"] = {f"{c:g}": med(nl_err[c]) for c in CUTOFFS_S}
-            res["linear_rms_m"] = {f"{c:g}": rms(lin_err[c]) for c in CUTOFFS_S}
-            res["failed"] = {f"{c:g}": failed[c] for c in CUTOFFS_S}
-        if args.timing:
-            res["timing"] = _timing(th, float(args.sigma_px), sig_r, rng)
-        results[name] = res
+    def rms(v):
+        return float(np.sqrt(np.mean(np.square(v)))) if v else float("nan")
 
+    def med(v):
+        return float(np.median(v)) if v else float("nan")
+
+    return {
+        "nonlinear_rms_m": {f"{c:g}": rms(nl_err[c]) for c in CUTOFFS_S},
+        "nonlinear_median_m": {f"{c:g}": med(nl_err[c]) for c in CUTOFFS_S},
+        "linear_rms_m": {f"{c:g}": rms(lin_err[c]) for c in CUTOFFS_S},
+        "failed": {f"{c:g}": failed[c] for c in CUTOFFS_S},
+    }
+
+
+def _case_results(cfg: MonocularThrowConfig, radius: bool, args: argparse.Namespace, rng: np.random.Generator) -> dict:
+    """One case: the Cramér-Rao bound per cut-off, and the Monte Carlo errors and the timing
+    where asked."""
+    th = simulate_monocular_throw(cfg)
+    sig_r = float(args.sigma_radius_px) if radius else None
+    kw = {"ball_radius_m": th.ball_radius_m, "sigma_radius_px": sig_r} if radius else {}
+    bound = catch_point_crb(th.p0, th.v0, 0.0, th.t_s, th.T_world_cam, th.camera, float(args.sigma_px),
+                            th.t_arrival_s, model=th.model, **kw)
+    res: dict = {"crb_m": {f"{c:g}": bound.bound_before_arrival(c) for c in CUTOFFS_S}}
+    if args.trials:
+        res.update(_monte_carlo(th, radius, sig_r, args, rng))
+    if args.timing:
+        res["timing"] = _timing(th, float(args.sigma_px), sig_r, rng)
+    return res
+
+
+def _print_tables(out: Console, results: dict[str, dict], args: argparse.Namespace) -> None:
+    """The catch-point error table (bound and estimators) and, with ``--timing``, the timing table."""
     table = Table(title=f"Catch-point error (m) before arrival, {args.sigma_px:g} px at {args.rate_hz:g} Hz")
     table.add_column("case")
     table.add_column("quantity")
@@ -169,6 +183,19 @@ def run(args: argparse.Namespace) -> int:
                        f"{r['cpu_median_successful_ms']:.2f}", f"{r['cpu_p90_ms']:.2f}", f"{r['cpu_max_ms']:.2f}",
                        f"{r['cpu_last10_median_ms']:.2f}", f"{r['wall_median_ms']:.2f}")
         out.print(tt)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``vismanip throw-bound``; returns the exit status."""
+    out = Console()
+    err = Console(stderr=True, soft_wrap=True)
+    if not _check_args(args, err):
+        return 2
+    rng = np.random.default_rng(args.seed)
+    results: dict[str, dict] = {}
+    for name, (cfg, radius) in _cases(args).items():
+        results[name] = _case_results(cfg, radius, args, rng)
+    _print_tables(out, results, args)
     if args.json:
         Path(args.json).write_text(json.dumps({"args": {k: v for k, v in vars(args).items() if k not in ("func", "_run")}, "results": results}, indent=2))
         out.print(f"wrote {args.json}")
