@@ -7,7 +7,9 @@ Intrinsics (Ch. III, "Coordinate Transformation", MATLAB calibration toolbox):
 ignores the distortion ("its impact on the results were minimal"); :func:`kinect_thesis_camera`
 leaves it out unless asked.
 
-Depth noise (FACTS.md, after Khoshelham & Oude Elberink 2012): sigma_z ~= 1.6e-3 z^2 m.
+Depth noise: sigma_z ~= 1.6e-3 z^2 m, which fits the random error that Khoshelham & Oude Elberink
+("Accuracy and resolution of Kinect depth data for indoor mapping applications", Sensors 12,
+2012) measured: a few mm at 1 m, growing with the square of the distance to about 4 cm at 5 m.
 
 Mounting (Ch. III, Fig. 23, eqs. 48-49): :func:`thesis_T_world_kinect` and
 :func:`thesis_T_world_cam`, whose docstrings say how the two ambiguous points of the text are
@@ -56,7 +58,7 @@ KINECT_DEPTH_RANGE_M = (0.8, 4.0)  # m (papers/004, Ch. III), default mode
 # so the lab's ``kinect-intercept`` scenario uses it; ``kinect-intercept-default-range`` keeps
 # 0.8-4.0 m.
 KINECT_NEAR_DEPTH_RANGE_M = (0.4, 3.5)  # m (papers/004, Ch. III), near mode
-KINECT_DEPTH_NOISE_COEFF = 1.6e-3  # 1/m: sigma_z = coeff * z^2 (FACTS.md)
+KINECT_DEPTH_NOISE_COEFF = 1.6e-3  # 1/m: sigma_z = coeff * z^2 (Khoshelham & Oude Elberink 2012)
 KINECT_THESIS_POSITION_M = (0.533, -0.812, 0.431)  # camera origin in the world frame (Ch. III)
 
 # Kinect camera space (x left, y up, z forward) -> optical frame (x right, y down, z forward).
