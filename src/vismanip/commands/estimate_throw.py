@@ -35,7 +35,8 @@ from ..estimation.observations import RayObservations
 NAME = "estimate-throw"
 HELP = "fit drag-free and drag ballistic models to a CSV of rays or 3-D points"
 
-# Tennis ball (FACTS.md "Balls and air"): k = rho Cd A / (2 m) ≈ 0.02 1/m.
+# Tennis ball (57 g, 67 mm, Cd 0.51 in free flight after Cross & Lindsey; air 1.2 kg/m^3):
+# k = rho Cd A / (2 m) ≈ 0.019, about 0.02 1/m (vismanip.estimation.ballistics.drag_constant).
 DEFAULT_DRAG_K = 0.02
 
 log = logging.getLogger(__name__)
