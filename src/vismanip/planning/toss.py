@@ -310,7 +310,7 @@ def plan_toss_drag(
     reoptimize_angle: bool = False,
 ) -> TossPlan:
     """Drag-aware throw plan: the drag-free plan's release point and direction, with the
-    release speed found by shooting through ``model`` (see module doc).
+    release speed found by shooting through ``model`` (:func:`~vismanip.planning.toss_flight.shoot_speed`).
 
     With ``reoptimize_angle`` the release angle phi (at the same radius) is searched again
     to minimise the cost of eq. 20 with the drag speeds, within the speed bound and the

@@ -260,7 +260,7 @@ def crs_catalyst5(limits: Literal["a255-speed", "a255", "table6"] = "a255-speed"
     limits : "a255-speed" (default): the CRS A255's joint speeds with the joint accelerations
         implied by the thesis' Table 6; "a255": the A255's speeds and its default acceleration
         8.7 rad/s^2; "table6": joints 1-3 get both bounds from Table 6 at home
-        (:func:`table6_joint_limits`). See the module doc.
+        (:func:`table6_joint_limits`). The sources: :func:`_limits`.
     """
     qd_max, qdd_max = _limits(limits)
     return _build(qd_max, qdd_max, limits)
