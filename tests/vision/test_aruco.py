@@ -53,7 +53,7 @@ def test_photo_corners_match_opencv_gold(name):
     assert len(dets) == ref["expected_marker_count"] == len(ref["markers"])
     assert set(got) == {int(k) for k in ref["markers"]}
     err = max(np.abs(got[int(k)] - np.asarray(v, float)).max() for k, v in ref["markers"].items())
-    assert err <= ref["tolerance_px"]  # 1 px per coordinate (issue 5); measured 0.0 px
+    assert err <= ref["tolerance_px"]  # 1 px per coordinate (the toss requirement); measured 0.0 px
 
 
 @pytest.mark.parametrize("name", ["singlemarkersoriginal.jpg", "choriginal.jpg"])

@@ -7,10 +7,11 @@ follows from its marker pose and its radius (eq. 10).
 
 - Detection: OpenCV 5's class API, :class:`cv2.aruco.ArucoDetector` (the old free functions
   are gone). Corner refinement is configurable; ``"apriltag"`` is the default because it was the
-  most accurate on rendered markers in the lab (issue 5: ~0.5 mm at 0.5 m, 1.3 mm at 1 m for a
-  10 cm marker at 640x480; ``"subpix"`` was 3-4x worse on aliased renders).
+  most accurate on rendered markers in the lab (measured when the toss system was built:
+  ~0.5 mm at 0.5 m, 1.3 mm at 1 m for a 10 cm marker at 640x480; ``"subpix"`` was 3-4x worse
+  on aliased renders).
 - APRILTAG corners are shifted: OpenCV runs the AprilTag library's quad fit, which puts pixel
-  centres at (0.5, 0.5) (AprilRobotics/apriltag issue #121), so its corners come out about
+  centres at (0.5, 0.5) (github.com/AprilRobotics/apriltag, issue #121), so its corners come out about
   +0.5 px in u and v against OpenCV's own pixel-centre convention. Measured here on rendered
   markers: mean offset (+0.43, +0.43) px with 0.06 px scatter; on OpenCV's photo
   ``singlemarkersoriginal.jpg`` APRILTAG minus SUBPIX corners average (+0.46, +0.47) px. The
@@ -40,6 +41,7 @@ import numpy as np
 
 from ..camera.pinhole import PinholeCamera
 from ..spatial import inv_T, make_T, transform_points
+from ..types import as_vector
 
 __all__ = [
     "DICTIONARY_NAMES",
@@ -304,13 +306,6 @@ def _check_T(name: str, T: np.ndarray) -> np.ndarray:
     return T
 
 
-def _check_vec3(name: str, v: np.ndarray) -> np.ndarray:
-    v = np.asarray(v, dtype=float)
-    if v.shape != (3,):
-        raise ValueError(f"{name}: expected a vector of shape (3,), got shape {v.shape}")
-    return v
-
-
 def marker_distance(T_cam_arm: np.ndarray, T_cam_cup: np.ndarray) -> float:
     """Distance between two markers, report eq. 8: ``d = |t_arm - t_cup|`` (m).
 
@@ -326,7 +321,7 @@ def marker_distance(T_cam_arm: np.ndarray, T_cam_cup: np.ndarray) -> float:
 
 def _in_arm_frame(T_cam_arm: np.ndarray, p_cam_target: np.ndarray) -> np.ndarray:
     # eq. 7 inverted: the target seen from the arm's marker, p_arm = T_arm_cam p_cam
-    return transform_points(inv_T(_check_T("T_cam_arm", T_cam_arm)), _check_vec3("p_cam_target", p_cam_target))
+    return transform_points(inv_T(_check_T("T_cam_arm", T_cam_arm)), as_vector("p_cam_target", p_cam_target, 3, finite=False))
 
 
 def marker_angle(T_cam_arm: np.ndarray, p_cam_target: np.ndarray, e_arm: np.ndarray = (1.0, 0.0, 0.0)) -> float:
@@ -343,7 +338,7 @@ def marker_angle(T_cam_arm: np.ndarray, p_cam_target: np.ndarray, e_arm: np.ndar
     e_arm : (3,) the arm's main direction in the arm marker's frame (the report aligns it with
         one of the marker's axes; default its x axis).
     """
-    e = _check_vec3("e_arm", e_arm)
+    e = as_vector("e_arm", e_arm, 3, finite=False)
     ne = np.linalg.norm(e)
     if ne == 0.0:
         raise ValueError("e_arm: expected a non-zero direction, got the zero vector")
@@ -374,9 +369,9 @@ def marker_bearing(
     e_arm, n_arm : (3,) the arm's main direction and the rotation axis, in the arm marker's
         frame (``e_arm`` is made orthogonal to ``n_arm``).
     """
-    n = _check_vec3("n_arm", n_arm)
+    n = as_vector("n_arm", n_arm, 3, finite=False)
     n = n / np.linalg.norm(n)
-    e = _check_vec3("e_arm", e_arm)
+    e = as_vector("e_arm", e_arm, 3, finite=False)
     e = e - np.dot(e, n) * n
     if np.linalg.norm(e) < 1e-12:
         raise ValueError("e_arm: expected a direction not parallel to n_arm")

@@ -32,6 +32,7 @@ import numpy as np
 
 from ..camera.pinhole import PinholeCamera
 from ..errors import ConfigError
+from ..types import as_vector
 
 __all__ = [
     "BoundingBox",
@@ -407,9 +408,7 @@ def fit_rim_to_box(
     T = np.asarray(T_ref_cam, dtype=float)
     if T.shape != (4, 4):
         raise ValueError(f"T_ref_cam: expected a (4, 4) transform, got shape {T.shape}")
-    c0 = np.asarray(center_guess_ref, dtype=float)
-    if c0.shape != (3,):
-        raise ValueError(f"center_guess_ref: expected shape (3,), got {c0.shape}")
+    c0 = as_vector("center_guess_ref", center_guess_ref, 3, finite=False)
     if not rim_radius_m > 0:
         raise ValueError(f"rim_radius_m: expected a radius > 0 (m), got {rim_radius_m!r}")
     if (base_radius_m is None) != (height_m is None):
