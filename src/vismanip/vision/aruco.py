@@ -289,10 +289,11 @@ class ArucoMarkerDetector:
             cpx = np.asarray(c, dtype=float).reshape(4, 2) + self._corner_offset_px
             length = marker_length_m.get(mid) if isinstance(marker_length_m, Mapping) else marker_length_m
             if camera is None or length is None:
-                out.append(MarkerDetection(mid, cpx))
+                out.append(MarkerDetection(id=mid, corners_px=cpx))
                 continue
             T, err, ratio = estimate_marker_pose(cpx, camera, float(length))
-            out.append(MarkerDetection(mid, cpx, T, err, ratio, float(length)))
+            out.append(MarkerDetection(id=mid, corners_px=cpx, T_cam_marker=T, reprojection_error_px=err, ambiguity_ratio=ratio,
+                                       marker_length_m=float(length)))
         out.sort(key=lambda d: (d.id, float(d.corners_px[:, 0].mean())))
         log.debug("detected ArUco ids %s", [d.id for d in out])
         return out
@@ -313,6 +314,10 @@ def marker_distance(T_cam_arm: np.ndarray, T_cam_cup: np.ndarray) -> float:
     ----------
     T_cam_arm, T_cam_cup : (4, 4) poses of the two markers in ``cam`` (their ``tvec``\\ s are
         the translations), m.
+
+    >>> T_arm, T_cup = make_T(np.eye(3), [0.0, 0.1, 1.0]), make_T(np.eye(3), [0.3, 0.1, 1.4])
+    >>> round(marker_distance(T_arm, T_cup), 6)
+    0.5
     """
     t_arm = _check_T("T_cam_arm", T_cam_arm)[:3, 3]
     t_cup = _check_T("T_cam_cup", T_cam_cup)[:3, 3]
@@ -337,6 +342,10 @@ def marker_angle(T_cam_arm: np.ndarray, p_cam_target: np.ndarray, e_arm: np.ndar
         :func:`cup_center_from_marker`), m.
     e_arm : (3,) the arm's main direction in the arm marker's frame (the report aligns it with
         one of the marker's axes; default its x axis).
+
+    >>> T_arm = make_T(np.eye(3), [0.0, 0.0, 1.0])
+    >>> round(float(np.degrees(marker_angle(T_arm, [0.5, 0.5, 1.0]))), 6)
+    45.0
     """
     e = as_vector("e_arm", e_arm, 3, finite=False)
     ne = np.linalg.norm(e)
@@ -397,6 +406,12 @@ def cup_center_from_marker(T_cam_cup_marker: np.ndarray, radius_m: float) -> np.
     Returns
     -------
     (3,) cup centre in ``cam``, m.
+
+    A marker facing the camera 1 m away on a cup of 4 cm radius: the centre is 4 cm behind it.
+
+    >>> T_marker = make_T(np.diag([1.0, -1.0, -1.0]), [0.0, 0.0, 1.0])
+    >>> cup_center_from_marker(T_marker, 0.04).round(6).tolist()
+    [0.0, 0.0, 1.04]
     """
     T = _check_T("T_cam_cup_marker", T_cam_cup_marker)
     if not radius_m > 0:

@@ -118,7 +118,7 @@ class BlobDetection:
 
 
 def _not_found(reason: str, area: float = 0.0, n: int = 0) -> BlobDetection:
-    return BlobDetection(False, reason, np.full(2, np.nan), float(area), None, n)
+    return BlobDetection(found=False, reason=reason, uv=np.full(2, np.nan), area_px=float(area), bbox=None, n_components=n)
 
 
 def rgb_to_hsv(rgb: np.ndarray) -> np.ndarray:
@@ -170,7 +170,7 @@ def _detect_in_hsv(
     m10 = float(blob.sum(axis=0, dtype=np.float64) @ np.arange(w))
     m01 = float(blob.sum(axis=1, dtype=np.float64) @ np.arange(h))
     uv = np.array([u0 + x + m10 / m00, v0 + y + m01 / m00])
-    return BlobDetection(True, "", uv, area, (u0 + x, v0 + y, w, h), n_labels - 1)
+    return BlobDetection(found=True, reason="", uv=uv, area_px=area, bbox=(u0 + x, v0 + y, w, h), n_components=n_labels - 1)
 
 
 def detect_color_blob(

@@ -189,7 +189,7 @@ class ColorCupDetector:
             hull = cv2.contourArea(cv2.convexHull(c))
             x, y, w, h = cv2.boundingRect(c)  # integer pixel columns x..x+w-1, rows y..y+h-1
             box = BoundingBox(x - 0.5, y - 0.5, x + w - 0.5, y + h - 0.5)
-            blobs.append((area, Detection(box, float(area / hull) if hull > 0 else 0.0, self.config.label)))
+            blobs.append((area, Detection(box=box, score=float(area / hull) if hull > 0 else 0.0, label=self.config.label)))
         blobs.sort(key=lambda b: -b[0])
         return [d for _, d in blobs[: self.config.max_detections]]
 
@@ -261,7 +261,7 @@ class YoloCupDetector:
                 if x1 <= x0 or y1 <= y0:
                     continue
                 # xyxy counts from the image corner; shift to pixel-centre coordinates
-                out.append(Detection(BoundingBox(x0 - 0.5, y0 - 0.5, x1 - 0.5, y1 - 0.5), float(s), label))
+                out.append(Detection(box=BoundingBox(x0 - 0.5, y0 - 0.5, x1 - 0.5, y1 - 0.5), score=float(s), label=label))
         out.sort(key=lambda d: -d.score)
         return out
 
@@ -438,5 +438,5 @@ def fit_rim_to_box(
     res = scipy.optimize.least_squares(lambda c: edges(c) - target, c0, x_scale=0.05, method="trf")
     r = edges(res.x) - target
     ok = bool(res.success and np.all(np.abs(r) < 3.0))
-    return RimFit(ok, "" if ok else f"cup outline fit did not converge: residuals {np.round(r, 2).tolist()} px ({res.message})",
-                  res.x, r)
+    reason = "" if ok else f"cup outline fit did not converge: residuals {np.round(r, 2).tolist()} px ({res.message})"
+    return RimFit(success=ok, reason=reason, center_ref=res.x, residual_px=r)
