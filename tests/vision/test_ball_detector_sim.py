@@ -52,7 +52,7 @@ def test_rendered_centroid_and_radius_accuracy(fixed_world, d):
             errs.append(np.linalg.norm(res.uv - uv_t))
             rerrs.append(res.radius_px - r_t)
             assert res.distance_m == pytest.approx(np.linalg.norm(p_cam), rel=0.1)
-    assert max(errs) <= 0.5, errs  # the target (at 2 m); met at 1 and 3 m as well
+    assert max(errs) <= 0.5, errs  # the catcher's target, 0.5 px (at 2 m); met at 1 and 3 m as well
     assert np.mean(errs) < 0.2
     assert abs(np.mean(rerrs)) < 0.2 and max(np.abs(rerrs)) < 0.35
 

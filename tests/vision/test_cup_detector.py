@@ -24,7 +24,7 @@ from vismanip.vision.cup_detector import (
 )
 
 CAM = PinholeCamera.from_fovy(640, 480, 60.0)
-R_TOP, R_BOT, H = 0.045, 0.030, 0.12  # the cup: 9 cm across the top, 12 cm tall
+R_TOP, R_BOT, H = 0.045, 0.030, 0.12  # the toss task's cup: 9 cm across the top, 12 cm tall
 
 
 def _cup_surface(n=360, m=25):

@@ -193,6 +193,14 @@ def detect_color_blob(
     Returns
     -------
     BlobDetection (centroid in full-image pixels).
+
+    A red 6 x 4 px patch on grey:
+
+    >>> img = np.full((40, 60, 3), 128, np.uint8)
+    >>> img[10:14, 20:26] = (220, 20, 20)
+    >>> det = detect_color_blob(img, HSVRange(170, 10), BlobConfig(min_area_px=4))
+    >>> det.found, det.uv.round(2).tolist(), det.area_px, det.bbox
+    (True, [22.5, 11.5], 24.0, (20, 10, 6, 4))
     """
     return _detect_in_hsv(rgb_to_hsv(rgb), color, config, roi)
 

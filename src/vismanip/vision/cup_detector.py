@@ -296,6 +296,12 @@ def depth_from_box(
     Returns
     -------
     Z along the optical axis, m.
+
+    A 9 cm wide cup 60 px wide through a 600 px focal length is 0.9 m away:
+
+    >>> cam = PinholeCamera(640, 480, 600.0, 600.0, 319.5, 239.5)
+    >>> round(depth_from_box(BoundingBox(290.0, 200.0, 350.0, 280.0), cam, width_m=0.09), 6)
+    0.9
     """
     if use not in _USES:
         raise ValueError(f"use: expected one of {list(_USES)}, got {use!r}")

@@ -32,7 +32,12 @@ Capsule = tuple[np.ndarray, np.ndarray, float]
 
 def distance_to_capsules(points: np.ndarray, capsules: Sequence[Capsule]) -> np.ndarray:
     """Distance (N,) from each point (N, 3) to the nearest capsule's surface (negative
-    inside), m. A capsule with ``start == end`` is a sphere."""
+    inside), m. A capsule with ``start == end`` is a sphere.
+
+    >>> link = (np.zeros(3), np.array([0.0, 0.0, 1.0]), 0.05)
+    >>> distance_to_capsules([[0.2, 0.0, 0.5], [0.0, 0.0, 1.3], [0.0, 0.0, 0.5]], [link]).round(6).tolist()
+    [0.15, 0.25, -0.05]
+    """
     P = np.asarray(points, dtype=float).reshape(-1, 3)
     if not capsules:
         return np.full(P.shape[0], np.inf)
