@@ -124,6 +124,115 @@ class BlurStudyRow:
     quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
 
 
+@dataclass(frozen=True, eq=False)
+class _BlurBench:
+    """What every frame of :func:`blur_study` shares: the lab world and its detection camera
+    (config, intrinsics, camera -> world transform), gravity (m/s^2), the first frame's
+    mid-exposure time t_c (s), the empty scene's depth (the background, m), the blur
+    estimator's settings and the depth from the near surface to the silhouette (m)."""
+
+    world: Any
+    cam_cfg: Any
+    cam: Any
+    T_world_cam: np.ndarray
+    g: np.ndarray
+    t_c: float
+    background_m: np.ndarray
+    blur_config: Any
+    depth_to_center_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class _CupPlacement:
+    """A frame's truth: the cup's depth (m) and image position (px), the in-plane direction of
+    motion psi (rad), its state at t = 0 (world frame, m and m/s), orientation and spin."""
+
+    z: float
+    u: float
+    v: float
+    psi: float
+    p0: np.ndarray
+    v0: np.ndarray
+    quat: np.ndarray
+    omega: np.ndarray
+
+
+def _render_frame(world, cam_cfg, rng: np.random.Generator, p0, v0, quat, omega):
+    """The first frame of the camera with the cup launched at (p0, v0, quat, omega) at t = 0
+    (its noise seeded from ``rng``)."""
+    from ..sim.thrown_cup import render_cup_frame
+
+    return render_cup_frame(world, cam_cfg.name, p0, v0, quat, omega, np.random.default_rng(int(rng.integers(2**31))))
+
+
+def _place_cup(bench: _BlurBench, rng: np.random.Generator, speed: float, ddeg: float, depth_range_m, spin_max_radps: float) -> _CupPlacement:
+    """A random depth and image position (in the part of the image the arm does not cover),
+    and the state at t = 0 with which the (drag-free) cup moves at ``speed`` (m/s) in the
+    direction ``ddeg`` (degrees from the image's u axis towards v) parallel to the image plane
+    at the first frame's mid-exposure; a random spin (up to ``spin_max_radps``) and
+    orientation."""
+    cam, T_world_cam, g, t_c = bench.cam, bench.T_world_cam, bench.g, bench.t_c
+    R_wc = T_world_cam[:3, :3]
+    z = rng.uniform(*depth_range_m)
+    u = rng.uniform(0.50 * cam.width, 0.88 * cam.width)
+    v = rng.uniform(0.15 * cam.height, 0.55 * cam.height)
+    p_cam = np.array([(u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z])
+    psi = math.radians(ddeg)
+    v_cam = speed * np.array([math.cos(psi), math.sin(psi), 0.0])
+    p_mid = T_world_cam[:3, :3] @ p_cam + T_world_cam[:3, 3]
+    v_mid = R_wc @ v_cam
+    # state at t = 0 so that the (drag-free) cup is at (p_mid, v_mid) at mid-exposure
+    p0 = p_mid - v_mid * t_c + 0.5 * g * t_c * t_c
+    v0 = v_mid - g * t_c
+    ax = rng.normal(size=3)
+    omega = ax / np.linalg.norm(ax) * rng.uniform(0.0, spin_max_radps)
+    quat = random_quaternions(rng, 1)[0]
+    return _CupPlacement(z=z, u=u, v=v, psi=psi, p0=p0, v0=v0, quat=quat, omega=omega)
+
+
+def _measure_blur(bench: _BlurBench, rng: np.random.Generator, f, speed: float, ddeg: float, cup: _CupPlacement) -> BlurStudyRow:
+    """The depth detector and the blur estimator on the frame ``f`` of the placement ``cup``,
+    compared with its truth."""
+    from ..vision.depth_blobs import detect_depth_blob
+    from ..vision.motion_blur import blur_velocity
+
+    cam, cam_cfg = bench.cam, bench.cam_cfg
+    nan = float("nan")
+    truth = {
+        "speed_mps": speed,
+        "direction_deg": ddeg,
+        "depth_m": cup.z,
+        "uv_px": (float(cup.u), float(cup.v)),
+        "quat_wxyz": tuple(float(x) for x in cup.quat),
+    }
+    failed = {"speed_error": nan, "speed_error_lin": nan, "direction_error_deg": nan, "theta_deg": nan}
+    det = detect_depth_blob(
+        f.depth_m, cam, background_m=bench.background_m, margin_m=0.1, min_depth_m=cam_cfg.depth_range_m[0], max_depth_m=cam_cfg.depth_range_m[1]
+    )
+    if not det.success:
+        return BlurStudyRow(**truth, **failed, regime="", reason=det.reason)
+    blob = det.blob
+    if bench.depth_to_center_m:
+        # the camera reads the near surface; the silhouette (whose image motion the blur
+        # measures) lies about one radius deeper (as in skills.intercept)
+        z_c = blob.z_m + bench.depth_to_center_m
+        blob = replace(blob, z_m=z_c, p_cam=blob.p_cam * (z_c / blob.z_m))
+    bv = blur_velocity(f.rgb, f.depth_m, blob, cam, cam_cfg.exposure_s, bench.blur_config, rng=rng)
+    if not bv.success:
+        return BlurStudyRow(**truth, **failed, regime=bv.estimate.regime, reason=bv.reason)
+    e = bv.estimate.direction_uv
+    c = abs(float(e @ [math.cos(cup.psi), math.sin(cup.psi)]))
+    return BlurStudyRow(
+        **truth,
+        speed_error=float(np.linalg.norm(bv.v_cam[:2]) / speed - 1.0),
+        speed_error_lin=float(bv.speed_lin_mps / speed - 1.0),
+        direction_error_deg=math.degrees(math.acos(min(1.0, c))),
+        theta_deg=math.degrees(bv.theta_rad),
+        regime=bv.estimate.regime,
+        reason=bv.reason,
+    )
+
+
 def blur_study(
     scenario,
     speeds_mps=(2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
@@ -144,80 +253,34 @@ def blur_study(
     empty-scene frame, and :func:`~vismanip.vision.depth_blobs.detect_depth_blob` and
     :func:`~vismanip.vision.motion_blur.blur_velocity` run on it.
     """
-    from .campaign import build_world
-    from ..sim.thrown_cup import render_cup_frame
     from ..skills.intercept import lab_blur_config
-    from ..vision.depth_blobs import detect_depth_blob
-    from ..vision.motion_blur import blur_velocity
+    from .campaign import build_world
 
     cam_cfg = detection_camera(scenario)
-    cam = intrinsics_of(cam_cfg)
-    T_world_cam = camera_mount_T(cam_cfg)
-    R_wc = T_world_cam[:3, :3]
     own = world is None
     world = world or build_world(scenario)
-    g = np.asarray(scenario.physics.gravity, dtype=float)
-
-    def first_frame(p0, v0, quat, omega):
-        return render_cup_frame(world, cam_cfg.name, p0, v0, quat, omega, np.random.default_rng(int(rng.integers(2**31))))
-
     rng = np.random.default_rng(seed)
     # empty scene: the background depth
-    bg = first_frame(np.array([3.0, -3.0, 0.5]), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3)).depth_m
-    cfg = lab_blur_config(cam_cfg, theta_mode=theta_mode)
+    bg = _render_frame(world, cam_cfg, rng, np.array([3.0, -3.0, 0.5]), np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3)).depth_m
     if depth_to_center_m is None:
         depth_to_center_m = options_of(scenario).cup.mean_radius_m
-    t_c = cam_cfg.start_s + cam_cfg.exposure_s / 2.0
+    bench = _BlurBench(
+        world=world,
+        cam_cfg=cam_cfg,
+        cam=intrinsics_of(cam_cfg),
+        T_world_cam=camera_mount_T(cam_cfg),
+        g=np.asarray(scenario.physics.gravity, dtype=float),
+        t_c=cam_cfg.start_s + cam_cfg.exposure_s / 2.0,
+        background_m=bg,
+        blur_config=lab_blur_config(cam_cfg, theta_mode=theta_mode),
+        depth_to_center_m=depth_to_center_m,
+    )
     rows: list[BlurStudyRow] = []
     for speed in speeds_mps:
         for ddeg in directions_deg:
-            z = rng.uniform(*depth_range_m)
-            u = rng.uniform(0.50 * cam.width, 0.88 * cam.width)
-            v = rng.uniform(0.15 * cam.height, 0.55 * cam.height)
-            p_cam = np.array([(u - cam.cx) * z / cam.fx, (v - cam.cy) * z / cam.fy, z])
-            psi = math.radians(ddeg)
-            v_cam = speed * np.array([math.cos(psi), math.sin(psi), 0.0])
-            p_mid = T_world_cam[:3, :3] @ p_cam + T_world_cam[:3, 3]
-            v_mid = R_wc @ v_cam
-            # state at t = 0 so that the (drag-free) cup is at (p_mid, v_mid) at mid-exposure
-            p0 = p_mid - v_mid * t_c + 0.5 * g * t_c * t_c
-            v0 = v_mid - g * t_c
-            ax = rng.normal(size=3)
-            omega = ax / np.linalg.norm(ax) * rng.uniform(0.0, spin_max_radps)
-            quat = random_quaternions(rng, 1)[0]
-            f = first_frame(p0, v0, quat, omega)
-            nan = float("nan")
-            extra = {"uv_px": (float(u), float(v)), "quat_wxyz": tuple(float(x) for x in quat)}
-            det = detect_depth_blob(
-                f.depth_m, cam, background_m=bg, margin_m=0.1, min_depth_m=cam_cfg.depth_range_m[0], max_depth_m=cam_cfg.depth_range_m[1]
-            )
-            if not det.success:
-                rows.append(BlurStudyRow(speed, ddeg, z, nan, nan, nan, nan, "", det.reason, **extra))
-                continue
-            blob = det.blob
-            if depth_to_center_m:
-                # the camera reads the near surface; the silhouette (whose image motion the blur
-                # measures) lies about one radius deeper (as in skills.intercept)
-                z_c = blob.z_m + depth_to_center_m
-                blob = replace(blob, z_m=z_c, p_cam=blob.p_cam * (z_c / blob.z_m))
-            bv = blur_velocity(f.rgb, f.depth_m, blob, cam, cam_cfg.exposure_s, cfg, rng=rng)
-            if not bv.success:
-                rows.append(BlurStudyRow(speed, ddeg, z, nan, nan, nan, nan, bv.estimate.regime, bv.reason, **extra))
-                continue
-            e = bv.estimate.direction_uv
-            c = abs(float(e @ [math.cos(psi), math.sin(psi)]))
-            rows.append(
-                BlurStudyRow(
-                    speed, ddeg, z,
-                    float(np.linalg.norm(bv.v_cam[:2]) / speed - 1.0),
-                    float(bv.speed_lin_mps / speed - 1.0),
-                    math.degrees(math.acos(min(1.0, c))),
-                    math.degrees(bv.theta_rad),
-                    bv.estimate.regime,
-                    bv.reason,
-                    **extra,
-                )
-            )
+            cup = _place_cup(bench, rng, speed, ddeg, depth_range_m, spin_max_radps)
+            f = _render_frame(world, cam_cfg, rng, cup.p0, cup.v0, cup.quat, cup.omega)
+            rows.append(_measure_blur(bench, rng, f, speed, ddeg, cup))
     if own:
         world.close()
     return rows

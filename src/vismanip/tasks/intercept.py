@@ -9,56 +9,35 @@ Throws (:func:`sample_cup_throw`)
 ---------------------------------
 The thesis' experiment (Ch. IV): "the cup is held out of the Kinect's view angle. Then it is
 thrown within the working volume by an operator", 25 times, with the velocities of Table 7.
-A throw here is built as follows:
+A throw is built in these steps (the details and the thesis' words are in each helper):
 
-1. a reference state inside the working volume (shrunk by ``volume_margin_m``): a position
-   uniform in the box and a velocity whose components are independent normals with the
-   standard deviations of Table 7's columns (zero mean: the thesis finds the directions
-   symmetric), each truncated at ``component_max_mps`` and the speed kept in
-   ``speed_range_mps`` (``velocity_source = "table7"``: one of Table 7's 25 velocities
-   instead). A velocity is kept when some of ``geometry_batches`` x ``batch`` random positions
-   makes a valid throw with it (steps 2-5), else a new one is drawn;
-2. the path through that state is integrated backwards and forwards with the lab's own
-   discrete flight (gravity and the cup's air drag, the semi-implicit Euler step MuJoCo makes
-   for a free body with an applied force; the backward step is its exact inverse), so the
-   simulated cup follows it to round-off;
+1. a reference state inside the working volume (shrunk by ``volume_margin_m``): a velocity
+   with Table 7's spread or one of its rows (:func:`_draw_velocity`), kept when some of
+   ``geometry_batches`` x ``batch`` random positions makes a valid throw with it (steps 2-6,
+   :func:`_try_geometry`), else a new one is drawn;
+2. the path through that state in the lab's own discrete flight, integrated backwards and
+   forwards (:func:`_flight_paths`), so the simulated cup follows it to round-off;
 3. the cup "enters the view" at the last time before the reference where it becomes
-   *detectable*: its centre inside the image by ``detect_margin_px`` plus its own image
-   radius and its depth inside the Kinect's range shrunk by ``detect_depth_margin_m``; it
-   must then stay detectable for two frames (both methods need a second frame);
-4. the thesis' condition for an interception to be possible at all ("the object is inside
-   the determined working volume ... after the predefined time interval", Ch. IV): the cup is
-   inside the volume (by the margin) from one reaction interval after the arrival of the
-   first frame whose depth image shows it (the camera's own clock: the launch is at
-   ``pre_launch_s``, the frames at their scheduled times) for ``window_extra_s``
-   (``require_inside_after_reaction``), and the arm can be at the cup's position by then
-   (``require_reach_after_reaction``): "there is only one way to surely say that the
-   interception will happen and that is when the object is inside the determined working
-   volume and the boundary limits of the end-effector after the predefined time interval"
-   (Ch. IV). The thesis draws those boundaries as the box ``a t^2 / 2`` of Table 6's
-   accelerations (:func:`reachable_volume`); here they are the lab arm's own: from rest at its
-   start posture, the time-optimal joint profiles to the analytic IK's solution
-   (:func:`~vismanip.planning.interception.time_to_reach`) take at most the reaction interval.
-   With these off a throw only has to cross the volume (the thesis' "operator error" cases
-   included); every throw records whether it met each part (``feasible``, ``reachable``);
-6. ``require_clear_of_resting_arm``: the cup's whole flight, to ``after_target_s`` past the
-   check window, keeps clear (its size plus ``arm_clearance_m``) of the arm resting at its
-   start posture. A throw that the paddle at home meets anyway tests nothing: without this
-   condition an arm that never moves "intercepts" about half of the throws (the ``hold``
-   skill: 105/200), because the points the arm can reach in 0.1 s lie around the paddle's
-   rest position. The throw records it (``clear_of_resting_arm``);
-5. the launch is ``launch_lead_s`` (uniform in the interval: a random phase of the camera
-   clock) before the entry, from a point out of sight (the whole cup outside the image, or
-   wholly nearer or farther than the depth range), the cup undetectable until the entry,
-   above the floor and clear of the arm (at its start posture) until then. Before the launch (``pre_launch_s``) the cup is parked out of
-   sight: the armed system sees the empty scene.
+   *detectable*, and stays so for two frames (:func:`_sight_flags`, :func:`_entry_and_launch`);
+4. the thesis' condition for an interception to be possible at all: the cup is inside the
+   volume one reaction interval after the first frame that shows it
+   (``require_inside_after_reaction``, :func:`_inside_after_reaction`) and the arm can be
+   there by then (``require_reach_after_reaction``, :func:`_reach_after_reaction`). With these
+   off a throw only has to cross the volume (the thesis' "operator error" cases included);
+5. the launch, ``launch_lead_s`` before the entry, from out of sight, the cup undetectable
+   until the entry, above the floor and clear of the arm until then (:func:`_screen_paths`,
+   :func:`_clear_until_entry`). Before the launch (``pre_launch_s``) the cup is parked out of
+   sight: the armed system sees the empty scene;
+6. ``require_clear_of_resting_arm``: the whole flight keeps clear of the arm resting at its
+   start posture (:func:`_clear_of_resting_arm`).
 
 Candidates are drawn in batches and the first that passes is taken, so a throw is a
 deterministic function of the trial's random generator. The accepted velocities are the
 sampled ones *conditioned on the set-up admitting them*: a cup flying along y faster than the
 volume is deep cannot be seen and still be in the volume 0.1 s later, whatever the operator
-does. :func:`throw_statistics` reports the accepted spread; every throw records whether it
-met step 4 (``feasible``), also when step 4 is not required.
+does. :func:`~vismanip.bench.intercept_study.throw_statistics` reports the accepted spread;
+every throw records whether it met steps 4 and 6 (``feasible``, ``reachable``,
+``clear_of_resting_arm``), also when they are not required.
 """
 
 from __future__ import annotations
@@ -301,181 +280,393 @@ def random_quaternions(rng: np.random.Generator, n: int) -> np.ndarray:
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
 
-def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptions | None = None) -> tuple[CupThrow, dict[str, Any]]:
-    """A throw of the scenario (module doc). Returns the throw and the generator's diagnostics
-    (acceptance rate, entry time, the check window)."""
-    opt = options or options_of(scenario)
+@dataclass(frozen=True, eq=False)
+class _Sight:
+    """What the detection camera sees of the cup (steps 3 and 5): the camera, its world ->
+    camera transform, the cup's least / largest half extent (m) and the detectable depths (the
+    Kinect's range shrunk by ``detect_depth_margin_m``, m)."""
+
+    cam: PinholeCamera
+    cam_cfg: Any
+    R_cw: np.ndarray
+    t_cw: np.ndarray
+    r_min: float
+    r_max: float
+    z_lo: float
+    z_hi: float
+
+
+@dataclass(frozen=True, eq=False)
+class _CameraClock:
+    """The camera's clock (sim/camera.py) for step 4's deadline: the physics step of each
+    capture's depth image and the step at which each frame arrives (its latency on), the launch
+    step, and the reaction interval and ``window_extra_s`` in steps."""
+
+    s_launch: int
+    n_frames: int
+    depth_steps: np.ndarray
+    arrival_steps: np.ndarray
+    i_react: int
+    i_extra: int
+
+
+@dataclass(frozen=True, eq=False)
+class _ThrowSetup:
+    """The per-scenario constants of :func:`sample_cup_throw`.
+
+    opt : the options; dt, g, k, L : the physics step (s), gravity (m/s^2), the cup's drag
+    factor (1/m) and the camera's latency (s). lo_box, hi_box : the working volume shrunk by
+    ``volume_margin_m`` (m). std : step 1's velocity standard deviations (m/s).
+    i_win0, i_win1, i_two : steps from the entry to the start / end of the check window and to
+    two frames seen. n_back, n_fwd : a candidate's path runs ``n_back`` steps before the
+    reference state (index ``n_back``) and ``n_fwd`` after it; tt : its times from the
+    reference (s). n_tail : step 6's flight past the path's end, steps. seg_a, seg_b, seg_r,
+    clear_m : the arm at its start posture as capsules and the cup's clearance from them (m);
+    robot, q_start : the arm and that posture (step 4's reach).
+    """
+
+    opt: InterceptOptions
+    dt: float
+    g: np.ndarray
+    k: float
+    L: float
+    lo_box: np.ndarray
+    hi_box: np.ndarray
+    std: np.ndarray
+    i_win0: int
+    i_win1: int
+    i_two: int
+    n_back: int
+    n_fwd: int
+    tt: np.ndarray
+    n_tail: int
+    seg_a: np.ndarray
+    seg_b: np.ndarray
+    seg_r: np.ndarray
+    clear_m: float
+    robot: Any
+    q_start: np.ndarray
+    sight: _Sight
+    clock: _CameraClock
+
+
+def _throw_setup(scenario, opt: InterceptOptions) -> _ThrowSetup:
+    """The scenario's :class:`_ThrowSetup` (ConfigError on options that admit no throw)."""
     vol = working_volume_of(scenario)
     cam_cfg = detection_camera(scenario)
     cam: PinholeCamera = intrinsics_of(cam_cfg)
     T_cam_world = inv_T(camera_mount_T(cam_cfg))
-    R_cw, t_cw = T_cam_world[:3, :3], T_cam_world[:3, 3]
     dt = scenario.physics.timestep_s
-    g = np.asarray(scenario.physics.gravity, dtype=float)
-    k = opt.cup.drag_k
     L = cam_cfg.latency_s
     frame = 1.0 / cam_cfg.rate_hz
     r_max = 0.5 * math.hypot(opt.cup.height_m, 2 * opt.cup.top_radius_m)  # half the largest extent
-    r_min = opt.cup.bottom_radius_m  # the least half extent (the bottom, end-on)
-    z_lo = cam_cfg.depth_range_m[0] + opt.detect_depth_margin_m
-    z_hi = cam_cfg.depth_range_m[1] - opt.detect_depth_margin_m
+    sight = _Sight(
+        cam=cam,
+        cam_cfg=cam_cfg,
+        R_cw=T_cam_world[:3, :3],
+        t_cw=T_cam_world[:3, 3],
+        r_min=opt.cup.bottom_radius_m,  # the least half extent (the bottom, end-on)
+        r_max=r_max,
+        z_lo=cam_cfg.depth_range_m[0] + opt.detect_depth_margin_m,
+        z_hi=cam_cfg.depth_range_m[1] - opt.detect_depth_margin_m,
+    )
     lo_box = vol.lower + opt.volume_margin_m
     hi_box = vol.upper - opt.volume_margin_m
     if np.any(lo_box >= hi_box):
         raise ConfigError(f"task_options.volume_margin_m: {opt.volume_margin_m} m leaves nothing of the working volume")
     i_win0 = int(round((L + opt.reaction_s) / dt))  # entry -> start of the check window, steps
     i_win1 = int(round((L + opt.reaction_s + frame + opt.window_extra_s) / dt))  # entry -> its end
-    i_two = int(math.ceil((2 * frame + cam_cfg.exposure_s) / dt))  # detectable for two frames
     i_lead_max = int(math.ceil(opt.launch_lead_s[1] / dt))
     # the reference state lies in the check window of its entry: the entry is i_win0..i_win1
     # steps before it; the path is kept from the earliest launch to the window's latest end
     n_back = i_win1 + i_lead_max + 2
     n_fwd = i_win1 - i_win0 + 2
-    std = np.asarray(opt.velocity_std_mps, dtype=float)
-    tried = 0
     seg_a, seg_b, seg_r = _arm_capsules(scenario)
     robot = get_robot(scenario.robot.name)
-    q_start = robot.q_home if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
     if opt.require_reach_after_reaction and not opt.require_inside_after_reaction:
         raise ConfigError("task_options.require_reach_after_reaction needs require_inside_after_reaction = true")
-    clear_m = r_max + opt.arm_clearance_m
-
-    def evaluate(P: np.ndarray, lead: np.ndarray):
-        """Steps 3-5 of the module doc on paths P (N, T, 3), index n_back = the reference."""
-        N = P.shape[0]
-        rows = np.arange(N)
-        pc = P @ R_cw.T + t_cw
-        z = pc[..., 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            u = cam.fx * pc[..., 0] / z + cam.cx
-            w = cam.fy * pc[..., 1] / z + cam.cy
-            r_px = cam.fx * r_min / z + opt.detect_margin_px
-            R_px = cam.fx * r_max / z + 1.0
-        # detectable: the whole cup (at least its least extent) in the image, inside the depth range
-        det = (z >= z_lo) & (z <= z_hi) & (u >= r_px) & (u <= cam.width - 1 - r_px) & (w >= r_px) & (w <= cam.height - 1 - r_px)
-        # out of sight ("held out of the Kinect's view angle"): wholly outside the image, or
-        # wholly nearer or farther than the depth range (no depth return at all)
-        out_img = (z <= 0.05) | (u < -R_px) | (u > cam.width - 1 + R_px) | (w < -R_px) | (w > cam.height - 1 + R_px)
-        hidden = out_img | (z + r_max < cam_cfg.depth_range_m[0]) | (z - r_max > cam_cfg.depth_range_m[1])
-        inside = np.all((P >= lo_box) & (P <= hi_box), axis=-1)
-        low = P[..., 2] < 0.1
-
-        def csum(a):
-            return np.concatenate([np.zeros((N, 1), int), np.cumsum(a, axis=1)], axis=1)
-
-        cd, ci, cl = csum(det), csum(inside), csum(low)
-        T = P.shape[1]
-        # the entry: the last rise of the detectable flag at or before the reference
-        rise = np.zeros_like(det)
-        rise[:, 1:] = det[:, 1:] & ~det[:, :-1]
-        rr = rise[:, : n_back + 1][:, ::-1]
-        has = rr.any(axis=1)
-        ie = n_back - np.argmax(rr, axis=1)
-        il = ie - np.round(lead / dt).astype(int)
-        ok = has & (ie >= n_back - i_win1) & (ie <= n_back - i_win0) & (il >= 0)
-        ie_c = np.clip(ie, 0, T - 1)
-        il_c = np.clip(il, 0, T - 1)
-        two = np.clip(ie + i_two + 1, 0, T)
-        ok &= (ie + i_two + 1 <= T) & (cd[rows, two] - cd[rows, ie_c] == two - ie_c)  # seen for two frames
-        ok &= cd[rows, ie_c] - cd[rows, il_c] == 0  # not detectable before the entry
-        ok &= hidden[rows, il_c]  # launched from out of sight
-        w1 = np.clip(ie + i_win1 + 1, 0, T)
-        ok &= cl[rows, w1] - cl[rows, il_c] == 0  # above the floor
-
-        # the thesis' condition (step 4), kept per candidate (the throw's "feasible" flag): inside
-        # the volume from one reaction interval after the first frame that shows the cup (the
-        # camera's own clock) for ``window_extra_s``
-        d0, d1 = deadline_window(ie, il)
-        feasible = (d0 >= 0) & (d1 <= T) & (ci[rows, np.clip(d1, 0, T)] - ci[rows, np.clip(d0, 0, T)] == d1 - d0)
-        if opt.require_inside_after_reaction:
-            ok &= feasible
-        else:
-            ok &= ci[:, -1] - ci[rows, ie_c] > 0
-        # clear of the arm (at its start posture, where it is until the first frame) from the
-        # launch to the entry (checked last: only for the candidates still in)
-        idx = np.nonzero(ok)[0]
-        if idx.size:
-            near = _near_capsules(P[idx], seg_a, seg_b, seg_r + clear_m)
-            cn = np.concatenate([np.zeros((idx.size, 1), int), np.cumsum(near, axis=1)], axis=1)
-            j = np.arange(idx.size)
-            ok[idx] &= cn[j, ie_c[idx]] - cn[j, il_c[idx]] == 0
-        return ok, ie, il, feasible
-
-    tt = (np.arange(n_back + n_fwd + 1) - n_back) * dt
-    # the camera's clock (sim/camera.py): the physics step of each capture's depth image and
-    # when each frame arrives; the launch is at step ``s_launch``
-    s_launch = int(round(opt.pre_launch_s / dt))
+    # the camera's clock: the launch is at step ``s_launch``
     n_frames = int(math.ceil((opt.pre_launch_s + opt.launch_lead_s[1] + 2 * frame) * cam_cfg.rate_hz)) + 2
     sched = [capture_schedule(cam_cfg, dt, kk) for kk in range(n_frames)]
-    depth_steps = np.array([sc[2] for sc in sched])
-    arrival_steps = np.array([int(round((sc[0] + L) / dt)) for sc in sched])
-    i_react = int(round(opt.reaction_s / dt))
-    n_tail = int(round(opt.after_target_s / dt))
-    i_extra = int(round(opt.window_extra_s / dt))
+    clock = _CameraClock(
+        s_launch=int(round(opt.pre_launch_s / dt)),
+        n_frames=n_frames,
+        depth_steps=np.array([sc[2] for sc in sched]),
+        arrival_steps=np.array([int(round((sc[0] + L) / dt)) for sc in sched]),
+        i_react=int(round(opt.reaction_s / dt)),
+        i_extra=int(round(opt.window_extra_s / dt)),
+    )
+    return _ThrowSetup(
+        opt=opt, dt=dt, g=np.asarray(scenario.physics.gravity, dtype=float), k=opt.cup.drag_k, L=L,
+        lo_box=lo_box, hi_box=hi_box, std=np.asarray(opt.velocity_std_mps, dtype=float),
+        i_win0=i_win0, i_win1=i_win1, i_two=int(math.ceil((2 * frame + cam_cfg.exposure_s) / dt)),
+        n_back=n_back, n_fwd=n_fwd, tt=(np.arange(n_back + n_fwd + 1) - n_back) * dt,
+        n_tail=int(round(opt.after_target_s / dt)),
+        seg_a=seg_a, seg_b=seg_b, seg_r=seg_r, clear_m=r_max + opt.arm_clearance_m,
+        robot=robot, q_start=robot.q_home if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float),
+        sight=sight, clock=clock,
+    )
 
-    def deadline_window(ie: np.ndarray, il: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Path indices [d0, d1) of the check: from the deadline of the first frame whose depth
-        image shows the cup (entry at path index ``ie``, launch at ``il``) for window_extra_s."""
-        abs_entry = s_launch + ie - il
-        kstar = np.clip(np.searchsorted(depth_steps, abs_entry, side="left"), 0, n_frames - 1)
-        d0 = il + arrival_steps[kstar] + i_react - s_launch
-        return d0, d0 + i_extra + 1
 
-    def _try_geometry(v_one: np.ndarray):
-        """One batch of reference positions for the velocity ``v_one``: the first valid throw
-        (paths, its index, entry and launch steps, the step-4 and step-6 flags, the deadline's
-        path index) or None."""
-        nonlocal tried
-        N = opt.batch
-        p_ref = lo_box + rng.random((N, 3)) * (hi_box - lo_box)
-        lead = rng.uniform(*opt.launch_lead_s, size=N)
-        tried += N
-        # screening with the drag-free parabola in closed form (all candidates, all steps at
-        # once); the candidates that pass are integrated exactly and checked again
-        P0 = p_ref[:, None, :] + v_one[None, None, :] * tt[None, :, None] + 0.5 * g[None, None, :] * (tt * tt)[None, :, None]
-        cand = np.nonzero(evaluate(P0, lead)[0])[0]
-        if cand.size == 0:
-            return None
-        p_sub, lead_sub = p_ref[cand], lead[cand]
-        M = cand.size
-        P = np.empty((M, n_back + n_fwd + 1, 3))
-        V = np.empty_like(P)
-        P[:, n_back], V[:, n_back] = p_sub, v_one
-        p, v = p_sub, np.repeat(v_one[None, :], M, axis=0)
-        for i in range(n_back - 1, -1, -1):
-            p, v = _step_backward(p, v, g, k, dt)
-            P[:, i], V[:, i] = p, v
-        p, v = p_sub, np.repeat(v_one[None, :], M, axis=0)
-        for i in range(n_back + 1, n_back + n_fwd + 1):
-            p, v = _step_forward(p, v, g, k, dt)
-            P[:, i], V[:, i] = p, v
-        ok, ie, il, feasible = evaluate(P, lead_sub)
-        good = np.nonzero(ok)[0]
-        d0s = deadline_window(ie, il)[0]
-        for c in good[:64]:
-            c = int(c)
-            d0 = int(d0s[c])
-            # the rest of the thesis' condition: "inside ... the boundary limits of the
-            # end-effector after the predefined time interval" - the arm, at rest at its start
-            # posture until the first frame arrives, can be there by then
-            t_reach = time_to_reach(robot, q_start, None, P[c, min(d0, P.shape[1] - 1)])[0] if feasible[c] else math.inf
-            reachable = bool(feasible[c]) and t_reach <= opt.reaction_s
-            if opt.require_reach_after_reaction and not reachable:
-                continue
-            # the flight on, past the check window, for ``after_target_s``: does it meet the
-            # arm where it rests? (such a throw is intercepted by an arm that does not move)
-            p, v = P[c, -1:], V[c, -1:]
-            tail = []
-            for _ in range(n_tail):
-                p, v = _step_forward(p, v, g, k, dt)
-                tail.append(p[0])
-            path = np.concatenate([P[c, int(il[c]) :], np.array(tail)])[None]
-            clear = not _near_capsules(path, seg_a, seg_b, seg_r + clear_m).any()
-            if opt.require_clear_of_resting_arm and not clear:
-                continue
-            return P, V, c, int(ie[c]), int(il[c]), bool(feasible[c]), reachable, clear, d0
+def _csum(a: np.ndarray) -> np.ndarray:
+    """(N, T + 1) running counts of the flags a (N, T), from 0: the flags in [i, j) number
+    ``c[:, j] - c[:, i]``."""
+    return np.concatenate([np.zeros((a.shape[0], 1), int), np.cumsum(a, axis=1)], axis=1)
+
+
+def _draw_velocity(s: _ThrowSetup, rng: np.random.Generator) -> tuple[np.ndarray, int]:
+    """Step 1's velocity (m/s) and the Table 7 row it is (-1 for ``velocity_source = "normal"``):
+    independent normal components with the standard deviations of Table 7's columns (zero
+    mean: the thesis finds the directions symmetric), redrawn until each is within
+    ``component_max_mps`` and the speed in ``speed_range_mps``; ``velocity_source = "table7"``:
+    one of Table 7's 25 velocities at random instead."""
+    opt = s.opt
+    row = -1
+    while True:
+        if opt.velocity_source == "table7":
+            row = int(rng.integers(len(TABLE7_VELOCITIES_MPS)))
+            # Table 7 lists what the system measured when it saw the cup; the reference state
+            # lies about one latency + reaction interval later, so gravity has acted on it
+            # (drag ignored in this shift: a few cm/s)
+            v_one = TABLE7_VELOCITIES_MPS[row].astype(float) + s.g * (s.L + opt.reaction_s)
+            return v_one, row
+        v_one = rng.normal(size=3) * s.std
+        sp = float(np.linalg.norm(v_one))
+        if np.max(np.abs(v_one)) <= opt.component_max_mps and opt.speed_range_mps[0] <= sp <= opt.speed_range_mps[1]:
+            return v_one, row
+
+
+def _drag_free_paths(s: _ThrowSetup, p_ref: np.ndarray, v_one: np.ndarray) -> np.ndarray:
+    """Step 2 for screening: the drag-free parabolas (N, T, 3) through the reference states
+    (p_ref (N, 3), v_one), in closed form for all candidates and steps at once."""
+    tt, g = s.tt, s.g
+    return p_ref[:, None, :] + v_one[None, None, :] * tt[None, :, None] + 0.5 * g[None, None, :] * (tt * tt)[None, :, None]
+
+
+def _flight_paths(s: _ThrowSetup, p_sub: np.ndarray, v_one: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Step 2: positions and velocities (M, T, 3) of the lab's own discrete flight (gravity and
+    the cup's air drag: the semi-implicit Euler step MuJoCo makes for a free body with an
+    applied force, :func:`_step_forward`) through the reference states (p_sub (M, 3), v_one) at
+    path index ``n_back``, integrated backwards with its exact inverse (:func:`_step_backward`)
+    and forwards, so that the simulated cup follows it to round-off."""
+    M = p_sub.shape[0]
+    P = np.empty((M, s.n_back + s.n_fwd + 1, 3))
+    V = np.empty_like(P)
+    P[:, s.n_back], V[:, s.n_back] = p_sub, v_one
+    p, v = p_sub, np.repeat(v_one[None, :], M, axis=0)
+    for i in range(s.n_back - 1, -1, -1):
+        p, v = _step_backward(p, v, s.g, s.k, s.dt)
+        P[:, i], V[:, i] = p, v
+    p, v = p_sub, np.repeat(v_one[None, :], M, axis=0)
+    for i in range(s.n_back + 1, s.n_back + s.n_fwd + 1):
+        p, v = _step_forward(p, v, s.g, s.k, s.dt)
+        P[:, i], V[:, i] = p, v
+    return P, V
+
+
+def _sight_flags(sight: _Sight, P: np.ndarray, margin_px: float) -> tuple[np.ndarray, np.ndarray]:
+    """(N, T) flags of the positions P (N, T, 3): *detectable* (step 3: the cup's centre inside
+    the image by ``margin_px`` plus its own image radius, its depth inside the detectable
+    range) and *out of sight* (step 5, "held out of the Kinect's view angle": the whole cup
+    outside the image, or wholly nearer or farther than the depth range, no depth return)."""
+    cam, cfg, r_min, r_max = sight.cam, sight.cam_cfg, sight.r_min, sight.r_max
+    pc = P @ sight.R_cw.T + sight.t_cw
+    z = pc[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = cam.fx * pc[..., 0] / z + cam.cx
+        w = cam.fy * pc[..., 1] / z + cam.cy
+        r_px = cam.fx * r_min / z + margin_px
+        R_px = cam.fx * r_max / z + 1.0
+    det = (z >= sight.z_lo) & (z <= sight.z_hi) & (u >= r_px) & (u <= cam.width - 1 - r_px) & (w >= r_px) & (w <= cam.height - 1 - r_px)
+    out_img = (z <= 0.05) | (u < -R_px) | (u > cam.width - 1 + R_px) | (w < -R_px) | (w > cam.height - 1 + R_px)
+    hidden = out_img | (z + r_max < cfg.depth_range_m[0]) | (z - r_max > cfg.depth_range_m[1])
+    return det, hidden
+
+
+def _entry_and_launch(s: _ThrowSetup, det: np.ndarray, lead: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 3's entry, the last rise of the detectable flags det (N, T) at or before the
+    reference, and step 5's launch, ``lead`` (N,) s before it: their path indices and whether
+    the entry exists, puts the reference in its check window and the launch on the path."""
+    rise = np.zeros_like(det)
+    rise[:, 1:] = det[:, 1:] & ~det[:, :-1]
+    rr = rise[:, : s.n_back + 1][:, ::-1]
+    has = rr.any(axis=1)
+    ie = s.n_back - np.argmax(rr, axis=1)
+    il = ie - np.round(lead / s.dt).astype(int)
+    ok = has & (ie >= s.n_back - s.i_win1) & (ie <= s.n_back - s.i_win0) & (il >= 0)
+    return ie, il, ok
+
+
+def _deadline_window(s: _ThrowSetup, ie: np.ndarray, il: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Step 4's check: path indices [d0, d1) from the deadline of the first frame whose depth
+    image shows the cup (entry at path index ``ie``, launch at ``il``; the camera's own clock:
+    the launch is at ``pre_launch_s``, the frames at their scheduled times) - its arrival plus
+    the reaction interval - for ``window_extra_s``."""
+    ck = s.clock
+    abs_entry = ck.s_launch + ie - il
+    kstar = np.clip(np.searchsorted(ck.depth_steps, abs_entry, side="left"), 0, ck.n_frames - 1)
+    d0 = il + ck.arrival_steps[kstar] + ck.i_react - ck.s_launch
+    return d0, d0 + ck.i_extra + 1
+
+
+def _inside_after_reaction(s: _ThrowSetup, ci: np.ndarray, ie: np.ndarray, il: np.ndarray) -> np.ndarray:
+    """Step 4, the thesis' condition for an interception to be possible at all ("the object is
+    inside the determined working volume ... after the predefined time interval", Ch. IV): (N,)
+    whether the cup is inside the volume (by the margin) over :func:`_deadline_window`, from
+    the running counts ci (N, T + 1) of its inside flags (the throw's ``feasible``)."""
+    T = ci.shape[1] - 1
+    rows = np.arange(ci.shape[0])
+    d0, d1 = _deadline_window(s, ie, il)
+    return (d0 >= 0) & (d1 <= T) & (ci[rows, np.clip(d1, 0, T)] - ci[rows, np.clip(d0, 0, T)] == d1 - d0)
+
+
+def _clear_until_entry(s: _ThrowSetup, P: np.ndarray, ok: np.ndarray, ie_c: np.ndarray, il_c: np.ndarray) -> None:
+    """Step 5: clears ``ok`` (N,) in place for the candidates (checked last: only those still in)
+    whose path P (N, T, 3) comes near the arm at its start posture (where it is until the first
+    frame) from the launch ``il_c`` to the entry ``ie_c``."""
+    idx = np.nonzero(ok)[0]
+    if idx.size:
+        near = _near_capsules(P[idx], s.seg_a, s.seg_b, s.seg_r + s.clear_m)
+        cn = _csum(near)
+        j = np.arange(idx.size)
+        ok[idx] &= cn[j, ie_c[idx]] - cn[j, il_c[idx]] == 0
+
+
+def _screen_paths(s: _ThrowSetup, P: np.ndarray, lead: np.ndarray):
+    """Steps 3-5 on paths P (N, T, 3) (index ``n_back``: the reference state) with launch leads
+    ``lead`` (N,), s: which pass, their entry and launch path indices, step 4's flag."""
+    N = P.shape[0]
+    rows = np.arange(N)
+    det, hidden = _sight_flags(s.sight, P, s.opt.detect_margin_px)
+    inside = np.all((P >= s.lo_box) & (P <= s.hi_box), axis=-1)
+    low = P[..., 2] < 0.1
+    cd, ci, cl = _csum(det), _csum(inside), _csum(low)
+    T = P.shape[1]
+    ie, il, ok = _entry_and_launch(s, det, lead)
+    ie_c = np.clip(ie, 0, T - 1)
+    il_c = np.clip(il, 0, T - 1)
+    two = np.clip(ie + s.i_two + 1, 0, T)
+    ok &= (ie + s.i_two + 1 <= T) & (cd[rows, two] - cd[rows, ie_c] == two - ie_c)  # step 3: seen for two frames
+    ok &= cd[rows, ie_c] - cd[rows, il_c] == 0  # step 5: not detectable before the entry
+    ok &= hidden[rows, il_c]  # step 5: launched from out of sight
+    w1 = np.clip(ie + s.i_win1 + 1, 0, T)
+    ok &= cl[rows, w1] - cl[rows, il_c] == 0  # step 5: above the floor
+    feasible = _inside_after_reaction(s, ci, ie, il)  # step 4, kept per candidate
+    if s.opt.require_inside_after_reaction:
+        ok &= feasible
+    else:
+        ok &= ci[:, -1] - ci[rows, ie_c] > 0  # the volume crossed after the entry
+    _clear_until_entry(s, P, ok, ie_c, il_c)
+    return ok, ie, il, feasible
+
+
+def _reach_after_reaction(s: _ThrowSetup, path: np.ndarray, d0: int, feasible: bool) -> bool:
+    """The rest of step 4's condition: "there is only one way to surely say that the
+    interception will happen and that is when the object is inside the determined working
+    volume and the boundary limits of the end-effector after the predefined time interval"
+    (Ch. IV). The thesis draws those boundaries as the box ``a t^2 / 2`` of Table 6's
+    accelerations (:func:`~vismanip.planning.interception.reachable_volume`); here they are the
+    lab arm's own: from rest at its start posture (where it is until the first frame arrives),
+    the time-optimal joint profiles to the analytic IK's solution for the cup's position at the
+    deadline (path index ``d0``) take at most the reaction interval
+    (:func:`~vismanip.planning.interception.time_to_reach`).
+    Only for a ``feasible`` candidate (else False)."""
+    t_reach = time_to_reach(s.robot, s.q_start, None, path[min(d0, path.shape[0] - 1)])[0] if feasible else math.inf
+    return feasible and t_reach <= s.opt.reaction_s
+
+
+def _clear_of_resting_arm(s: _ThrowSetup, path: np.ndarray, vel: np.ndarray, il: int) -> bool:
+    """Step 6: whether the cup's whole flight from the launch (path index ``il`` of path, vel
+    (T, 3)), continued ``after_target_s`` past the path's end, keeps clear (its size plus
+    ``arm_clearance_m``) of the arm resting at its start posture. A throw that the paddle at
+    home meets anyway tests nothing: without this condition an arm that never moves
+    "intercepts" about half of the throws (the ``hold`` skill: 105/200), because the points
+    the arm can reach in 0.1 s lie around the paddle's rest position."""
+    p, v = path[-1:], vel[-1:]
+    tail = []
+    for _ in range(s.n_tail):
+        p, v = _step_forward(p, v, s.g, s.k, s.dt)
+        tail.append(p[0])
+    flight = np.concatenate([path[il:], np.array(tail)])[None]
+    return not _near_capsules(flight, s.seg_a, s.seg_b, s.seg_r + s.clear_m).any()
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidate:
+    """The valid throw one batch found: its path and velocities (T, 3), path indices of the
+    entry, the launch and step 4's deadline, and the flags of steps 4 and 6."""
+
+    path: np.ndarray
+    vel: np.ndarray
+    ie: int
+    il: int
+    d0: int
+    feasible: bool
+    reachable: bool
+    clear: bool
+
+
+def _try_geometry(s: _ThrowSetup, rng: np.random.Generator, v_one: np.ndarray) -> _Candidate | None:
+    """One batch of step 1's reference positions (uniform in the shrunk volume) with step 5's
+    launch leads (uniform in ``launch_lead_s``: a random phase of the camera clock) for the
+    velocity ``v_one``: the first valid throw, or None. The drag-free parabolas screen all
+    candidates at once; those that pass are integrated exactly and checked again."""
+    opt = s.opt
+    N = opt.batch
+    p_ref = s.lo_box + rng.random((N, 3)) * (s.hi_box - s.lo_box)
+    lead = rng.uniform(*opt.launch_lead_s, size=N)
+    cand = np.nonzero(_screen_paths(s, _drag_free_paths(s, p_ref, v_one), lead)[0])[0]
+    if cand.size == 0:
         return None
+    P, V = _flight_paths(s, p_ref[cand], v_one)
+    ok, ie, il, feasible = _screen_paths(s, P, lead[cand])
+    good = np.nonzero(ok)[0]
+    d0s = _deadline_window(s, ie, il)[0]
+    for c in good[:64]:
+        c = int(c)
+        d0 = int(d0s[c])
+        reachable = _reach_after_reaction(s, P[c], d0, bool(feasible[c]))
+        if opt.require_reach_after_reaction and not reachable:
+            continue
+        clear = _clear_of_resting_arm(s, P[c], V[c], int(il[c]))
+        if opt.require_clear_of_resting_arm and not clear:
+            continue
+        return _Candidate(path=P[c], vel=V[c], ie=int(ie[c]), il=int(il[c]), d0=d0, feasible=bool(feasible[c]), reachable=reachable, clear=clear)
+    return None
 
+
+def _build_throw(s: _ThrowSetup, rng: np.random.Generator, found: _Candidate, row: int) -> tuple[CupThrow, list[float]]:
+    """The :class:`CupThrow` of a valid candidate (a random orientation and spin drawn for it; the
+    launch on a physics step ``pre_launch_s`` in) and its check window (s)."""
+    quat = random_quaternions(rng, 1)[0]
+    axis = rng.normal(size=3)
+    omega = axis / np.linalg.norm(axis) * rng.uniform(0.0, s.opt.spin_max_radps)
+    dt, ie_, il_, d0 = s.dt, found.ie, found.il, found.d0
+    t_entry = (ie_ - il_) * dt
+    t0 = round(s.opt.pre_launch_s / dt) * dt  # launch on a physics step
+    throw = CupThrow(
+        launch_position_m=tuple(float(x) for x in found.path[il_]),
+        launch_velocity_mps=tuple(float(x) for x in found.vel[il_]),
+        launch_quat_wxyz=tuple(float(x) for x in quat),
+        launch_omega_radps=tuple(float(x) for x in omega),
+        launch_time_s=float(t0),
+        t_entry_s=float(t0 + t_entry),
+        t_target_s=float(t0 + (d0 - il_) * dt),
+        velocity_at_entry_mps=tuple(float(x) for x in found.vel[ie_]),
+        feasible=found.feasible,
+        reachable=found.reachable,
+        clear_of_resting_arm=found.clear,
+        table7_row=row,
+    )
+    return throw, [t0 + (d0 - il_) * dt, t0 + (d0 - il_ + s.clock.i_extra) * dt]
+
+
+def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptions | None = None) -> tuple[CupThrow, dict[str, Any]]:
+    """A throw of the scenario (module doc, steps 1-6). Returns the throw and the generator's
+    diagnostics (candidates tried, velocities rejected, the check window)."""
+    opt = options or options_of(scenario)
+    s = _throw_setup(scenario, opt)
+    tried = 0
     batches = 0
     velocities_rejected = 0
     while batches < opt.max_batches:
@@ -483,55 +674,21 @@ def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptio
         # is rejected only when none of them makes it a valid throw, so the accepted velocities
         # follow the sampled spread wherever the set-up allows them at all (rather than in
         # proportion to how many geometries do, which favours the easy, slow throws)
-        row = -1
-        while True:
-            if opt.velocity_source == "table7":
-                row = int(rng.integers(len(TABLE7_VELOCITIES_MPS)))
-                # Table 7 lists what the system measured when it saw the cup; the reference state
-                # lies about one latency + reaction interval later, so gravity has acted on it
-                # (drag ignored in this shift: a few cm/s)
-                v_one = TABLE7_VELOCITIES_MPS[row].astype(float) + g * (L + opt.reaction_s)
-                break
-            v_one = rng.normal(size=3) * std
-            sp = float(np.linalg.norm(v_one))
-            if np.max(np.abs(v_one)) <= opt.component_max_mps and opt.speed_range_mps[0] <= sp <= opt.speed_range_mps[1]:
-                break
+        v_one, row = _draw_velocity(s, rng)
         found = None
         for _ in range(opt.geometry_batches):
             if batches >= opt.max_batches:
                 break
             batches += 1
-            found = _try_geometry(v_one)
+            found = _try_geometry(s, rng, v_one)
+            tried += opt.batch
             if found is not None:
                 break
         if found is None:
             velocities_rejected += 1
             continue
-        P, V, c, ie_, il_, feasible, reachable, clear, d0 = found
-        quat = random_quaternions(rng, 1)[0]
-        axis = rng.normal(size=3)
-        omega = axis / np.linalg.norm(axis) * rng.uniform(0.0, opt.spin_max_radps)
-        t_entry = (ie_ - il_) * dt
-        t0 = round(opt.pre_launch_s / dt) * dt  # launch on a physics step
-        throw = CupThrow(
-            launch_position_m=tuple(float(x) for x in P[c, il_]),
-            launch_velocity_mps=tuple(float(x) for x in V[c, il_]),
-            launch_quat_wxyz=tuple(float(x) for x in quat),
-            launch_omega_radps=tuple(float(x) for x in omega),
-            launch_time_s=float(t0),
-            t_entry_s=float(t0 + t_entry),
-            t_target_s=float(t0 + (d0 - il_) * dt),
-            velocity_at_entry_mps=tuple(float(x) for x in V[c, ie_]),
-            feasible=feasible,
-            reachable=reachable,
-            clear_of_resting_arm=clear,
-            table7_row=row,
-        )
-        info = {
-            "candidates_tried": tried,
-            "velocities_rejected": velocities_rejected,
-            "window_s": [t0 + (d0 - il_) * dt, t0 + (d0 - il_ + i_extra) * dt],
-        }
+        throw, window_s = _build_throw(s, rng, found, row)
+        info = {"candidates_tried": tried, "velocities_rejected": velocities_rejected, "window_s": window_s}
         return throw, info
     raise RuntimeError(
         f"sample_cup_throw: no throw met the conditions in {tried} candidates ({velocities_rejected} velocities "
