@@ -7,36 +7,16 @@ Case 2 "for 1.0 [sec] before the ball was thrown, the arm was moved randomly".
 
 What this module adds to the lab (scenario ``stereo-standard``):
 
-- **Markers** (:func:`scene_hooks`): two visual-only spheres (no contact, no mass). The
-  *head* marker is a red sphere centred on the cup's opening (``head_offset_m`` = 0 along
-  the cup axis) and larger than the cup's outer radius (7.5 cm against 6.7 cm): the cameras
-  are behind the arm and see the cup from its side and back, so a smaller sphere there
-  would be half hidden by the cup wall, and a sphere set beyond the rim (tried: 3.5-4.5 cm)
-  puts the point the servo lays on the ball's path off the cup's axis by the offset times
-  the sine of the angle between axis and path (15-25 deg while servoing: the median catch
-  error went from 7 to 14 mm). The cup's body still hides the lowest rim of the sphere:
-  its image centroid lies about 1.8 px (under 2 cm) from the projection of its centre at
-  the ready pose, nearly constant. The ball passes through the sphere into the cup.
-  The *wrist* marker (magenta) is on the forearm (``link4``, the body moved by the elbow
-  joint), ``wrist_fraction`` of the way from the elbow to the wrist centre and lifted
-  ``wrist_offset_m`` off the forearm's axis (seen from the left camera the forearm points
-  away, and a marker on its axis is half hidden by the elbow: 0.25 px noise and a
-  pose-dependent bias, which doubled the Jacobian estimate's error). Why link 4: eq. 5
-  needs rank J = 6, i.e. the joints must be able to change the head-wrist distance. A wrist
-  marker on link 7 (the cup's body) keeps that distance fixed, and one at the wrist centre
-  or on links 5-6 on the axes of joints 5-6 also does when the head is on the axis of joint
-  7 - rank 5 everywhere (tests/features/test_stereo_points.py, tests/bench/test_stereo.py).
-  On the forearm it is changed by joints 5-7 through the Panda's wrist offsets: rank 6,
-  with singular values of about 88, 60, 45, 19, 18 and 2.7 px/rad at the ready pose (the
-  eps of eq. 6 matters). Colours: far in hue from the yellow-green ball, the blue cup and
-  the grey arm.
+- **Markers** (:meth:`StereoCatchKind.scene_hooks`, where their placement is argued): a red
+  *head* sphere centred on the cup's opening and a magenta *wrist* sphere on the forearm,
+  visual-only (no contact, no mass).
 - **The throw with a delayed launch** (:class:`StereoCatchTask`): the throws of ``standard``
   (:func:`vismanip.tasks.catch.sample_throw`) leave the launch point ``launch_delay_s`` after the episode
   starts. Until then the ball is held at rest ``hold_offset_m`` above the launch point, out
   of the cameras' view; the 1.0 s of random excitation of Case 2 happens in that time. All
   skills get the same delayed throws (the comparison is on equal terms). Success is the
   lab's physical catch (:class:`~vismanip.tasks.catch.CatchTask`).
-- **What skills are told** (:func:`skill_extras`): the colours of ball and markers; rough
+- **What skills are told** (:meth:`StereoCatchKind.skill_extras`): the colours of ball and markers; rough
   intrinsics of both cameras (focal lengths off by ``rough_focal_scale``, principal point at
   the image centre) under ``"rough_intrinsics"``; and, for the paper's Case 1 only, the true
   camera poses and intrinsics under ``"true_cameras_for_case1_reference"`` and the marker
@@ -318,7 +298,31 @@ class StereoCatchKind(TaskKind):
         return StereoCatchTask(sample_throw(scenario, rng), scenario, scenario.episode)
 
     def scene_hooks(self, scenario: Scenario) -> list:
-        """The head and wrist markers (visual-only spheres)."""
+        """The head and wrist markers: visual-only spheres (no contact, no mass).
+
+        The *head* marker is a red sphere centred on the cup's opening (``head_offset_m`` = 0 along
+        the cup axis) and larger than the cup's outer radius (7.5 cm against 6.7 cm): the cameras
+        are behind the arm and see the cup from its side and back, so a smaller sphere there
+        would be half hidden by the cup wall, and a sphere set beyond the rim (tried: 3.5-4.5 cm)
+        puts the point the servo lays on the ball's path off the cup's axis by the offset times
+        the sine of the angle between axis and path (15-25 deg while servoing: the median catch
+        error went from 7 to 14 mm). The cup's body still hides the lowest rim of the sphere:
+        its image centroid lies about 1.8 px (under 2 cm) from the projection of its centre at
+        the ready pose, nearly constant. The ball passes through the sphere into the cup.
+        The *wrist* marker (magenta) is on the forearm (``link4``, the body moved by the elbow
+        joint), ``wrist_fraction`` of the way from the elbow to the wrist centre and lifted
+        ``wrist_offset_m`` off the forearm's axis (seen from the left camera the forearm points
+        away, and a marker on its axis is half hidden by the elbow: 0.25 px noise and a
+        pose-dependent bias, which doubled the Jacobian estimate's error). Why link 4: eq. 5
+        needs rank J = 6, i.e. the joints must be able to change the head-wrist distance. A wrist
+        marker on link 7 (the cup's body) keeps that distance fixed, and one at the wrist centre
+        or on links 5-6 on the axes of joints 5-6 also does when the head is on the axis of joint
+        7 - rank 5 everywhere (tests/features/test_stereo_points.py, tests/tasks/test_stereo_catch.py).
+        On the forearm it is changed by joints 5-7 through the Panda's wrist offsets: rank 6,
+        with singular values of about 88, 60, 45, 19, 18 and 2.7 px/rad at the ready pose (the
+        eps of eq. 6 matters). Colours: far in hue from the yellow-green ball, the blue cup and
+        the grey arm.
+        """
         opts = options_of(scenario)
         robot = get_robot(scenario.robot.name)
         geo = marker_geometry(scenario, robot)

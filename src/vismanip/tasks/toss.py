@@ -14,30 +14,8 @@ Campaigns: ``vismanip bench toss --trials 100`` runs the scenario's perception p
 perception=pointcloud --set planner=drag-free``) choose another. The same seed places the same
 cups for every skill, so paths and planners compare on the same cups.
 
-The episode (:class:`TossTask`) stands the cup (:mod:`vismanip.sim.toss_scene`) at a given place on the floor,
-turned so that its tag faces the marker camera, and puts the ball between the closed fingers
-of the gripper (:func:`vismanip.sim.gripper.grasp_ball`). The skill perceives, plans and
-throws; the task watches every physics step:
-
-- the ball's contacts (MuJoCo's contact list): with the cup (wall, rim, bottom), with the
-  floor, and with the finger pads (the last pad contact is the release);
-- the first downward crossing of the rim plane by the ball's centre.
-
-**Success** (the ball *enters* the cup): that crossing lies within ``rim_radius - ball_radius``
-of the cup axis and the ball has touched neither the cup nor the floor before it. **Stays in**
-(reported, not required): at the end the ball's centre is inside the cup. The episode ends
-``tail_s`` after the ball first touches the floor outside the cup, when the ball has settled
-inside the cup (:class:`TossEpisode`), or at ``duration_s``.
-
-Metrics (JSON-friendly): where the ball came down relative to the cup centre, i.e. the
-crossing point, or the ball's centre at its first touch of the rim when it hit the rim first
-(``landing_kind``; ``landing_offset_m`` world x/y, ``landing_along_m`` / ``landing_across_m`` along and across the horizontal direction
-from the arm's base to the cup, ``landing_error_m`` its distance from the axis, also as
-``catch_error_m`` for the campaign tables), ``stayed_in``, the rim contact, the true cup, the
-ball's actual release state, and the perception errors when the skill reports an estimate
-(``cup_estimate_world`` (3,) the opening's centre: ``cup_position_error_mm`` horizontal and
-``cup_position_error_3d_mm``; ``cup_pose_estimate_world`` (4, 4) of the cup frame: the
-point-cloud path's ``pose_position_error_mm`` and ``pose_axis_error_deg``).
+The episode (:class:`TossTask`, whose docstring says how it is watched and scored) stands
+the cup and puts the ball between the closed fingers; the skill perceives, plans and throws.
 
 Scene hooks: the gripper (:func:`vismanip.sim.gripper.gripper_hook`), the cup with its tag
 (:func:`vismanip.sim.toss_scene.cup_hook`) and the tag on the base
@@ -257,7 +235,33 @@ class TossEpisode:
 
 
 class TossTask:
-    """The tossing episode (module doc: the watching, the success, the metrics).
+    """The tossing episode.
+
+    The episode stands the cup (:mod:`vismanip.sim.toss_scene`) at a given place on the floor,
+    turned so that its tag faces the marker camera, and puts the ball between the closed fingers
+    of the gripper (:func:`vismanip.sim.gripper.grasp_ball`). The skill perceives, plans and
+    throws; the task watches every physics step:
+
+    - the ball's contacts (MuJoCo's contact list): with the cup (wall, rim, bottom), with the
+      floor, and with the finger pads (the last pad contact is the release);
+    - the first downward crossing of the rim plane by the ball's centre.
+
+    **Success** (the ball *enters* the cup): that crossing lies within ``rim_radius - ball_radius``
+    of the cup axis and the ball has touched neither the cup nor the floor before it. **Stays in**
+    (reported, not required): at the end the ball's centre is inside the cup. The episode ends
+    ``tail_s`` after the ball first touches the floor outside the cup, when the ball has settled
+    inside the cup (:class:`TossEpisode`), or at ``duration_s``.
+
+    Metrics (JSON-friendly): where the ball came down relative to the cup centre, i.e. the
+    crossing point, or the ball's centre at its first touch of the rim when it hit the rim first
+    (``landing_kind``; ``landing_offset_m`` world x/y, ``landing_along_m`` / ``landing_across_m``
+    along and across the horizontal direction
+    from the arm's base to the cup, ``landing_error_m`` its distance from the axis, also as
+    ``catch_error_m`` for the campaign tables), ``stayed_in``, the rim contact, the true cup, the
+    ball's actual release state, and the perception errors when the skill reports an estimate
+    (``cup_estimate_world`` (3,) the opening's centre: ``cup_position_error_mm`` horizontal and
+    ``cup_position_error_3d_mm``; ``cup_pose_estimate_world`` (4, 4) of the cup frame: the
+    point-cloud path's ``pose_position_error_mm`` and ``pose_axis_error_deg``).
 
     Parameters
     ----------
