@@ -22,7 +22,7 @@ from rich.table import Table
 from ..bench.campaign import build_world, trial_rng
 from ..bench.scenario import load_scenario
 from ..sim.runner import run_episode
-from ..tasks.catch import CatchTask, EpisodeConfig, Throw, sample_throw
+from ..tasks.catch import CatchTask, EpisodeConfig, sample_throw
 from ..skills import make_skill
 from ._common import console, write_json
 
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
         throw = sample_throw(scenario, rng)
         # the episode lasts duration_s: the throw's arrival is moved so that tail + flight = duration
         ep_cfg = EpisodeConfig(tail_s=max(0.0, args.duration_s - throw.flight_time_s))
-        task = CatchTask(Throw(throw.launch_position_m, throw.launch_velocity_mps, throw.arrival_position_m, throw.flight_time_s), ep_cfg, record_truth=False, end_on_floor=False)
+        task = CatchTask(throw, ep_cfg, record_truth=False, end_on_floor=False)
         cpu0 = time.process_time()
         res = run_episode(world, make_skill(args.skill), task, rng=rng, q0=q0)
         cpu = time.process_time() - cpu0

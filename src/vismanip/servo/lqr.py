@@ -143,7 +143,7 @@ def linearize_arm(
     C = np.hstack([np.eye(n), np.zeros((n, n))])
     D = np.zeros((n, n))
     x_e = np.concatenate([q_e, np.zeros(n)])
-    return LinearModel(A, B, C, D, x_e, gravity_torque(spec, q_e, gravity))
+    return LinearModel(A=A, B=B, C=C, D=D, x_e=x_e, u_e=gravity_torque(spec, q_e, gravity))
 
 
 def discretize(A: np.ndarray, B: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -207,7 +207,7 @@ def lqr(
         K = np.linalg.solve(R + Bd.T @ P @ Bd, Bd.T @ P @ Ad)
         poles = np.linalg.eigvals(Ad - Bd @ K)
     L = reference_gain(A, B, C, K, dt)
-    return LQRDesign(K, L, P, poles, dt)
+    return LQRDesign(K=K, L=L, P=P, poles=poles, dt=dt)
 
 
 def reference_gain(A: np.ndarray, B: np.ndarray, C: np.ndarray, K: np.ndarray, dt: float | None = None) -> np.ndarray:

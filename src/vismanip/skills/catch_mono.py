@@ -423,4 +423,4 @@ class _LinearEstimate:
     def predict_at(self, t_s: float) -> CatchPointPrediction:
         p, v = self.model().propagate(self.p0, self.v0, t_s, t0_s=self.t0_s)
         # the linear estimate carries no covariance: its spread is unknown
-        return CatchPointPrediction(True, "", float(t_s), p, v, np.full((3, 3), np.inf))
+        return CatchPointPrediction(success=True, reason="", t_s=float(t_s), p=p, v=v, cov_p=np.full((3, 3), np.inf))

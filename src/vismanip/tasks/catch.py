@@ -228,7 +228,10 @@ def sample_throw(scenario: Scenario, rng: np.random.Generator) -> Throw:
         raise RuntimeError(f"throw solver failed: {sol.reason}")
     if not all(math.isfinite(v) for v in sol.v0):
         raise RuntimeError("throw solver returned a non-finite velocity")
-    return Throw(tuple(launch), tuple(float(v) for v in sol.v0), tuple(arrival), float(T))
+    return Throw(
+        launch_position_m=tuple(launch), launch_velocity_mps=tuple(float(v) for v in sol.v0),
+        arrival_position_m=tuple(arrival), flight_time_s=float(T),
+    )
 
 
 def catch_prediction_metrics(scenario: Scenario, episode: EpisodeResult) -> dict[str, Any]:

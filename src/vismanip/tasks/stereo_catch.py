@@ -162,7 +162,7 @@ def marker_geometry(scenario: Scenario, robot: RobotSpec | None = None) -> Marke
     p_head = (T_last_tool @ np.array([0.0, 0.0, opts.head_offset_m, 1.0]))[:3]
     i_w = opts.wrist_link - 1
     p_wrist = opts.wrist_fraction * np.asarray(robot.link_length(i_w), dtype=float) + np.asarray(opts.wrist_offset_m, dtype=float)
-    return MarkerGeometry(robot.n - 1, p_head, i_w, p_wrist)
+    return MarkerGeometry(head_link=robot.n - 1, head_p_link=p_head, wrist_link=i_w, wrist_p_link=p_wrist)
 
 
 def _T_world_base(scenario: Scenario) -> np.ndarray:

@@ -166,7 +166,7 @@ class _Interceptor:
         p_cam = pixel_to_camera(blob.center_uv[0], blob.center_uv[1], z, self.K)  # eqs. 7-11
         p_w = self.T_world_cam[:3, :3] @ p_cam + self.T_world_cam[:3, 3]  # eq. 48
         t = f.t_capture_s + (self.depth_fraction - 0.5) * self.exposure_s
-        return Detection(f, blob, float(z), p_cam, p_w, float(t))
+        return Detection(frame=f, blob=blob, z_m=float(z), p_cam=p_cam, p_world=p_w, t_s=float(t))
 
     def _associate(self, f: Frame, blobs: list[DepthBlob], p_pred: np.ndarray) -> Detection | None:
         """The blob nearest the predicted world position, within ``gate_m``."""
