@@ -12,7 +12,7 @@ import pytest
 
 from vismanip.camera.kinect import kinect_thesis_camera
 from vismanip.commands import blur_synthetic, blur_velocity
-from vismanip.vision.blur_synthetic import render_blurred_object
+from vismanip.vision.blur_synthetic import SyntheticSensor, render_blurred_object
 
 CAM = kinect_thesis_camera()
 
@@ -26,7 +26,7 @@ def _args(module, *argv: str) -> argparse.Namespace:
 def _write_frame(tmp_path, speed=4.0, psi=0.4, z=2.0):
     fr = render_blurred_object(
         CAM, np.array([0.05, -0.03, z]), speed * np.array([math.cos(psi), math.sin(psi), 0.0]), 0.0167,
-        subframes=16, depth_fraction=0.0,
+        sensor=SyntheticSensor(16, depth_fraction=0.0),
     )
     img = tmp_path / "rgb.png"
     dep = tmp_path / "depth.png"

@@ -10,16 +10,16 @@ import pytest
 
 from vismanip.camera.pinhole import PinholeCamera
 from vismanip.estimation.ballistic_fit import fit_rays
-from vismanip.estimation.crb import catch_point_crb, pixel_measurements
+from vismanip.estimation.crb import BallFlight, CameraPath, PixelNoise, catch_point_crb, pixel_measurements
 from vismanip.estimation.flight_sensitivity import propagate_with_sensitivity
 from vismanip.estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
 
 STANDARD = MonocularThrowConfig()  # the straight-at-the-camera throw, see synthetic_throw's module doc
 
 
-def _bound(th, **kw):
-    return catch_point_crb(th.p0, th.v0, 0.0, th.t_s, th.T_world_cam, th.camera, kw.pop("sigma_px", 0.5),
-                           th.t_arrival_s, model=th.model, **kw)
+def _bound(th, sigma_px=0.5, ball_radius_m=None, sigma_radius_px=None, **kw):
+    return catch_point_crb(BallFlight(th.p0, th.v0, 0.0, th.model), CameraPath(th.t_s, th.T_world_cam, th.camera),
+                           PixelNoise(sigma_px, ball_radius_m, sigma_radius_px), th.t_arrival_s, **kw)
 
 
 @pytest.mark.parametrize("dist", [(0.0,) * 5, (-0.2, 0.05, 0.001, -0.002, 0.0)])
@@ -93,7 +93,7 @@ def test_bound_shrinks_with_frames_and_counts_only_visible_ones():
     # a camera looking away sees nothing
     away = th.T_world_cam.copy()
     away[:, :3, :3] = away[:, :3, :3] @ np.diag([1.0, -1.0, -1.0])
-    blind = catch_point_crb(th.p0, th.v0, 0.0, th.t_s, away, th.camera, 0.5, th.t_arrival_s, model=th.model)
+    blind = catch_point_crb(BallFlight(th.p0, th.v0, 0.0, th.model), CameraPath(th.t_s, away, th.camera), PixelNoise(0.5), th.t_arrival_s)
     assert not blind.used.any() and np.all(np.isinf(blind.bound_m))
     # a known drag constant gives a smaller bound than an unknown one
     k_unknown = _bound(th, estimate_drag=True)
@@ -107,4 +107,4 @@ def test_bound_input_errors():
     with pytest.raises(ValueError, match="give both ball_radius_m and sigma_radius_px"):
         _bound(th, ball_radius_m=0.03)
     with pytest.raises(ValueError, match=r"T_world_cam: expected shape \(54, 4, 4\)"):
-        catch_point_crb(th.p0, th.v0, 0.0, th.t_s, th.T_world_cam[:3], PinholeCamera.from_fovy(640, 480, 60), 0.5, 0.9)
+        CameraPath(th.t_s, th.T_world_cam[:3], PinholeCamera.from_fovy(640, 480, 60))

@@ -13,6 +13,10 @@ from vismanip.planning.interception import (
     FRAMES_ALL_FIRST_FRAME,
     FRAMES_BLUR_ONE_FRAME,
     FRAMES_TWO_FRAME,
+    InterceptionSettings,
+    InterceptionTarget,
+    JointState,
+    RendezvousSettings,
     SigmoidProfile,
     camera_to_world,
     earliest_rendezvous,
@@ -145,7 +149,7 @@ def test_plan_reaches_a_point_in_time_with_table6_limits(fast_arm):
     spec = fast_arm
     wv = crs_working_volume(spec)
     target = wv.center + np.array([0.05, 0.10, -0.05])
-    plan = plan_interception(spec, spec.q_home, target, 0.1, accel="arrive", working_volume=wv)
+    plan = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(target, 0.1), InterceptionSettings("arrive", wv))
     assert plan.success, plan.reason
     assert plan.in_time
     assert plan.miss_at_deadline_m < 1e-9
@@ -153,7 +157,7 @@ def test_plan_reaches_a_point_in_time_with_table6_limits(fast_arm):
     np.testing.assert_allclose(plan.qdd_eq45[3:], 0.0)
     np.testing.assert_allclose(plan.qdd_used[:3], 2 * np.abs(plan.qdd_eq45[:3]))
     # the thesis' own acceleration: sqrt(2) t late
-    late = plan_interception(spec, spec.q_home, target, 0.1, accel="thesis", working_volume=wv)
+    late = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(target, 0.1), InterceptionSettings("thesis", wv))
     assert not late.success and late.reason.startswith("too late: joint1 arrives at 0.141 s")
     assert late.miss_at_deadline_m > 0.01
 
@@ -162,13 +166,13 @@ def test_plan_saturates_at_the_a255_limits():
     spec = crs_catalyst5("a255")  # 8.7 rad/s^2, 3.67 rad/s
     wv = crs_working_volume(spec)
     target = wv.center + np.array([0.05, 0.10, -0.05])
-    plan = plan_interception(spec, spec.q_home, target, 0.1, accel="thesis", working_volume=wv)
+    plan = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(target, 0.1), InterceptionSettings("thesis", wv))
     assert not plan.success and "too late" in plan.reason
     assert plan.saturated["acceleration"][:3].all()
     np.testing.assert_allclose(plan.qdd_used[:3], 8.7)
     # a start from a moving state is accepted (re-planning after the second frame)
     q, qd, _ = plan.trajectory.sample(0.05)
-    replan = plan_interception(spec, q, target + [0.0, 0.02, 0.0], 0.05, qd_now=qd, accel="limit", t0_s=0.05)
+    replan = plan_interception(spec, JointState(q, qd, 0.05), InterceptionTarget(target + [0.0, 0.02, 0.0], 0.05), InterceptionSettings("limit"))
     q2, qd2, _ = replan.trajectory.sample(0.05)
     np.testing.assert_allclose(q2, q)
     np.testing.assert_allclose(qd2, qd)
@@ -177,19 +181,23 @@ def test_plan_saturates_at_the_a255_limits():
 def test_plan_gives_reasons_for_misses(fast_arm):
     spec = fast_arm
     wv = crs_working_volume(spec)
-    outside = plan_interception(spec, spec.q_home, wv.center + [0.3, 0.0, 0.0], 0.1, working_volume=wv)
+    outside = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(wv.center + [0.3, 0.0, 0.0], 0.1), InterceptionSettings(working_volume=wv))
     assert not outside.success and outside.reason.startswith("outside the working volume")
     assert outside.trajectory is None
-    far = plan_interception(spec, spec.q_home, np.array([1.2, 0.0, 0.5]), 0.1)
+    far = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(np.array([1.2, 0.0, 0.5]), 0.1))
     assert not far.success and far.reason == "out of reach"
-    behind = plan_interception(spec, spec.q_home, np.array([0.33, 0.0, 0.508]), 0.1, accel="limit")
+    behind = plan_interception(spec, JointState(spec.q_home), InterceptionTarget(np.array([0.33, 0.0, 0.508]), 0.1), InterceptionSettings("limit"))
     assert not behind.success and behind.reason.startswith("outside joint range (clipped): joint2")
     assert behind.saturated["position"][1]
     assert behind.q_target[1] == 0.0
-    with pytest.raises(ValueError, match=r"expected q_now of shape \(5,\)"):
-        plan_interception(spec, np.zeros(3), wv.center, 0.1)
+    with pytest.raises(ValueError, match=r"expected current.q of shape \(5,\)"):
+        plan_interception(spec, JointState(np.zeros(3)), InterceptionTarget(wv.center, 0.1))
     with pytest.raises(ValueError, match="accel must be 'thesis', 'arrive' or 'limit'"):
-        plan_interception(spec, spec.q_home, wv.center, 0.1, accel="max")  # type: ignore[arg-type]
+        InterceptionSettings(accel="max")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"JointState.qd: expected shape \(3,\)"):
+        JointState(np.zeros(3), np.zeros(5))
+    with pytest.raises(ValueError, match="InterceptionTarget.time_s: expected a value > 0"):
+        InterceptionTarget(wv.center, 0.0)
 
 
 def test_layering_of_the_interception_modules():
@@ -216,7 +224,7 @@ def test_one_frame_pipeline_in_the_thesis_cell():
     camera's depth velocity, unknown from one frame (Ch. II), so the true v_y is taken as 0."""
     from vismanip.camera.kinect import kinect_thesis_camera
     from vismanip.spatial import inv_T, transform_points
-    from vismanip.vision.blur_synthetic import render_blurred_object
+    from vismanip.vision.blur_synthetic import SyntheticBackground, SyntheticObject, SyntheticSensor, render_blurred_object
     from vismanip.vision.depth_blobs import detect_depth_blob
     from vismanip.vision.motion_blur import BlurConfig, blur_velocity
 
@@ -226,7 +234,9 @@ def test_one_frame_pipeline_in_the_thesis_cell():
     v_w = np.array([-2.5, 0.0, 1.5])  # in the image plane (world x, z)
     R_cw = T_wc[:3, :3].T
     p_c = transform_points(inv_T(T_wc), p_w)
-    fr = render_blurred_object(cam, p_c, R_cw @ v_w, 0.0167, subframes=8, depth_fraction=0.0, background_depth_m=3.5)
+    fr = render_blurred_object(
+        cam, p_c, R_cw @ v_w, 0.0167, SyntheticObject(), SyntheticBackground(depth_m=3.5), SyntheticSensor(8, depth_fraction=0.0)
+    )
     det = detect_depth_blob(fr.depth_m, cam, background_m=3.5)
     bv = blur_velocity(fr.rgb, fr.depth_m, det.blob, cam, 0.0167, BlurConfig(depth_exposure_fraction=0.0))
     assert bv.success and bv.estimate.sign_known
@@ -265,7 +275,7 @@ def test_earliest_rendezvous_waits_for_the_object_where_the_arm_can_be_first():
     # an object crossing the volume along -y, 0.05 m in front of home, from y = +0.5 m
     p0, v0 = wv.center + np.array([0.0, 0.5, 0.05]), np.array([0.0, -3.0, 0.0])
     times = 0.005 * np.arange(1, 120)
-    rv = earliest_rendezvous(spec, spec.q_home, np.zeros(5), 0.0, lambda t: predict_position(p0, v0, t, g), times, wv)
+    rv = earliest_rendezvous(spec, JointState(spec.q_home, np.zeros(5)), lambda t: predict_position(p0, v0, t, g), times, RendezvousSettings(wv))
     assert rv.success and rv.reason == "ok"
     t_arr, _ = time_to_reach(spec, spec.q_home, None, rv.p_world)
     assert t_arr <= rv.t_s  # the arm is there first
@@ -276,8 +286,10 @@ def test_earliest_rendezvous_waits_for_the_object_where_the_arm_can_be_first():
             assert time_to_reach(spec, spec.q_home, None, p)[0] > t
     np.testing.assert_allclose(rv.p_world, predict_position(p0, v0, rv.t_s, g))
     # the A255's 8.7 rad/s^2: too slow for this one; the least late point is returned, with a reason
-    slow = earliest_rendezvous(crs_catalyst5("a255"), spec.q_home, np.zeros(5), 0.0, lambda t: predict_position(p0, v0, t, g), times[:40], wv)
+    slow = earliest_rendezvous(
+        crs_catalyst5("a255"), JointState(spec.q_home, np.zeros(5)), lambda t: predict_position(p0, v0, t, g), times[:40], RendezvousSettings(wv)
+    )
     assert not slow.success and slow.reason.startswith("late by") and np.isfinite(slow.t_s)
     # an object that never enters the volume
-    none = earliest_rendezvous(spec, spec.q_home, np.zeros(5), 0.0, lambda t: p0 + np.array([2.0, 0.0, 0.0]), times, wv)
+    none = earliest_rendezvous(spec, JointState(spec.q_home, np.zeros(5)), lambda t: p0 + np.array([2.0, 0.0, 0.0]), times, RendezvousSettings(wv))
     assert not none.success and none.q_target is None and "no predicted point" in none.reason

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from vismanip.robot.ik import solve_ik
+from vismanip.robot.ik import IKTarget, solve_ik
 from vismanip.robot.models import get_robot
 from vismanip.runtime import JointCommand
 from vismanip.sim.config import CupConfig
@@ -57,7 +57,7 @@ def test_arm_stays_within_limits_under_random_commands(world):
 def _cup_pose_upright(tilt_deg=0.0):
     T_ee_tool = cup_tool_info(CUP)[0]
     z = np.array([np.sin(np.radians(tilt_deg)), 0.0, np.cos(np.radians(tilt_deg))])
-    ik = solve_ik(PANDA, [0.5, 0.0, 0.5], Q_READY, z_target=z, T_ee_tool=T_ee_tool)
+    ik = solve_ik(PANDA, IKTarget([0.5, 0.0, 0.5], z=z, T_ee_tool=T_ee_tool), Q_READY)
     assert ik.success
     return ik.q
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from vismanip.camera.kinect import kinect_thesis_camera
-from vismanip.vision.blur_synthetic import render_blurred_object
+from vismanip.vision.blur_synthetic import SyntheticObject, render_blurred_object
 from vismanip.vision.depth_blobs import (
     THESIS_AREA_RANGE_MM2,
     blob_area_mm2,
@@ -55,7 +55,7 @@ def test_detects_a_disc_and_locates_it():
 
 def test_rectangle_angle_follows_an_elongated_blob():
     fr = render_blurred_object(
-        CAM, np.array([0.0, 0.0, 2.0]), np.zeros(3), 0.0167, shape="box", size_m=(0.09, 0.04), box_angle_rad=0.5
+        CAM, np.array([0.0, 0.0, 2.0]), np.zeros(3), 0.0167, SyntheticObject("box", (0.09, 0.04), box_angle_rad=0.5)
     )
     det = detect_depth_blob(fr.depth_m, CAM, background_m=3.5)
     assert det.success

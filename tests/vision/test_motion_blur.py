@@ -10,7 +10,7 @@ import pytest
 
 from vismanip.camera.kinect import KINECT_EXPOSURE_S, kinect_thesis_camera
 from vismanip.errors import ConfigError
-from vismanip.vision.blur_synthetic import render_blurred_object
+from vismanip.vision.blur_synthetic import SyntheticBackground, SyntheticObject, SyntheticSensor, render_blurred_object
 from vismanip.vision.depth_blobs import detect_depth_blob
 from vismanip.vision.motion_blur import (
     BlurConfig,
@@ -30,10 +30,11 @@ CAM = kinect_thesis_camera()
 T = KINECT_EXPOSURE_S
 
 
-def _frame(speed, psi, z, uv=(330.0, 250.0), vz=0.0, **kw):
+def _frame(speed, psi, z, uv=(330.0, 250.0), vz=0.0, obj=SyntheticObject(), sensor=SyntheticSensor(),
+           background=SyntheticBackground(), rng=None):
     p = np.array([(uv[0] - CAM.cx) * z / CAM.fx, (uv[1] - CAM.cy) * z / CAM.fy, z])
     v = np.array([speed * math.cos(psi), speed * math.sin(psi), vz])
-    fr = render_blurred_object(CAM, p, v, T, **kw)
+    fr = render_blurred_object(CAM, p, v, T, obj, background, sensor, rng=rng)
     det = detect_depth_blob(fr.depth_m, CAM, background_m=3.5, margin_m=0.3)
     assert det.success, det.reason
     return fr, det.blob
@@ -105,7 +106,7 @@ def test_speed_and_direction_on_rendered_streaks():
             z = 1.5 + (i * len(DIRECTIONS_DEG) + j) % 5 * 0.25
             psi = math.radians(psi_deg)
             fr, blob = _frame(
-                speed, psi, z, subframes=8, rgb_noise_sigma=1.5, depth_noise_coeff=1.6e-3, depth_fraction=0.5625, rng=rng
+                speed, psi, z, sensor=SyntheticSensor(8, rgb_noise_sigma=1.5, depth_noise_coeff=1.6e-3, depth_fraction=0.5625), rng=rng
             )
             bv = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T, BlurConfig(depth_exposure_fraction=0.5625), rng=rng)
             assert bv.success, bv.reason
@@ -130,8 +131,8 @@ def test_speed_of_boxes_in_any_orientation():
         for psi_deg in (10.0, 100.0, 250.0):
             psi = math.radians(psi_deg)
             fr, blob = _frame(
-                speed, psi, 2.0, shape="box", size_m=(0.08, 0.06), box_angle_rad=rng.uniform(0, math.pi), subframes=8,
-                rgb_noise_sigma=1.5, depth_fraction=0.5625, rng=rng,
+                speed, psi, 2.0, obj=SyntheticObject("box", (0.08, 0.06), box_angle_rad=rng.uniform(0, math.pi)),
+                sensor=SyntheticSensor(8, rgb_noise_sigma=1.5, depth_fraction=0.5625), rng=rng,
             )
             bv = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T, BlurConfig(depth_exposure_fraction=0.5625), rng=rng)
             errs.append(abs(np.linalg.norm(bv.v_cam[:2]) / speed - 1.0))
@@ -142,7 +143,7 @@ def test_speed_of_boxes_in_any_orientation():
 
 def test_blur_length_is_recovered_in_both_regimes():
     # slow: the blur (about 10 px) is shorter than the disc (about 21 px): K = D (eq. 13)
-    fr, blob = _frame(2.0, 0.3, 2.0, subframes=32)
+    fr, blob = _frame(2.0, 0.3, 2.0, sensor=SyntheticSensor(32))
     est = estimate_blur(fr.rgb, blob)
     assert est.regime == "core" and est.K_px == est.D_px
     assert est.K_px == pytest.approx(np.linalg.norm(fr.blur_px), rel=0.02)
@@ -150,7 +151,7 @@ def test_blur_length_is_recovered_in_both_regimes():
     assert est.D_px == pytest.approx(np.mean(est.d_i_px) - np.mean(est.d_j_px))
     assert np.all(np.abs(est.ray_angles_rad) <= math.radians(10.0))
     # fast: the blur (about 37 px) is longer than the disc: K = E - W
-    fr, blob = _frame(7.0, 0.3, 2.0, subframes=32)
+    fr, blob = _frame(7.0, 0.3, 2.0, sensor=SyntheticSensor(32))
     est = estimate_blur(fr.rgb, blob)
     assert est.regime == "no-core"
     assert est.D_px == pytest.approx(est.object_length_px, rel=0.1)  # eq. 13 sees the object's length
@@ -164,7 +165,7 @@ def test_sign_from_the_longer_blur_side_when_depth_is_taken_at_the_start():
     rng = np.random.default_rng(3)
     for psi_deg in (20.0, 110.0, 200.0, 290.0):
         psi = math.radians(psi_deg)
-        fr, blob = _frame(4.0, psi, 2.0, shape="box", size_m=(0.08, 0.05), box_angle_rad=psi, depth_fraction=0.0)
+        fr, blob = _frame(4.0, psi, 2.0, obj=SyntheticObject("box", (0.08, 0.05), psi), sensor=SyntheticSensor(depth_fraction=0.0))
         est = estimate_blur(fr.rgb, blob, BlurConfig(depth_exposure_fraction=0.0), rng=rng)
         assert est.sign_known and est.reason == "ok"
         assert est.direction_uv @ [math.cos(psi), math.sin(psi)] > 0.999
@@ -174,7 +175,7 @@ def test_sign_from_the_longer_blur_side_when_depth_is_taken_at_the_start():
 
 def test_sign_undetermined_at_mid_exposure_unless_hinted():
     psi = math.radians(200.0)
-    fr, blob = _frame(4.0, psi, 2.0, depth_fraction=0.5)
+    fr, blob = _frame(4.0, psi, 2.0, sensor=SyntheticSensor(depth_fraction=0.5))
     est = estimate_blur(fr.rgb, blob, BlurConfig(depth_exposure_fraction=0.5))
     assert est.success and not est.sign_known
     assert est.reason == "ok (direction sign undetermined)"
@@ -186,7 +187,7 @@ def test_sign_undetermined_at_mid_exposure_unless_hinted():
 
 
 def test_still_object_is_not_blurred():
-    fr, blob = _frame(0.0, 0.0, 2.0, subframes=1)
+    fr, blob = _frame(0.0, 0.0, 2.0, sensor=SyntheticSensor(1))
     bv = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T)
     assert bv.success and not bv.estimate.blurred
     assert bv.reason == "no blur above the 5 % threshold"
@@ -195,7 +196,7 @@ def test_still_object_is_not_blurred():
 
 
 def test_theta_from_a_slanted_object_uses_the_full_equation():
-    fr, blob = _frame(3.0, 0.0, 2.0, subframes=16)
+    fr, blob = _frame(3.0, 0.0, 2.0, sensor=SyntheticSensor(16))
     depth = fr.depth_m.copy()
     vv, uu = np.mgrid[0:480, 0:640]
     # the object's face slanted along u: 1.2 mm of depth per pixel
@@ -219,7 +220,7 @@ def test_second_depth_frame_gives_vz_and_removes_the_looming():
     z, vz = 2.0, -4.0
     v_true = np.array([3.0, 1.0, vz])
     psi = math.atan2(v_true[1], v_true[0])
-    fr, blob = _frame(math.hypot(3.0, 1.0), psi, z, uv=(520.0, 380.0), vz=vz, subframes=16, depth_fraction=0.5)
+    fr, blob = _frame(math.hypot(3.0, 1.0), psi, z, uv=(520.0, 380.0), vz=vz, sensor=SyntheticSensor(16, depth_fraction=0.5))
     bv = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T, direction_hint_uv=np.array([1.0, 0.0]))
     assert bv.success
     dt = 1.0 / 30.0
@@ -237,7 +238,7 @@ def test_second_depth_frame_gives_vz_and_removes_the_looming():
 
 
 def test_failure_kinds_name_what_failed():
-    fr, blob = _frame(3.0, 0.0, 2.0, subframes=16)
+    fr, blob = _frame(3.0, 0.0, 2.0, sensor=SyntheticSensor(16))
     ok = blur_velocity(fr.rgb, fr.depth_m, blob, CAM, T)
     assert ok.success and ok.failure is None and ok.estimate.failure is None
     flat = np.full_like(fr.rgb, 100)
@@ -255,7 +256,7 @@ def test_failure_kinds_name_what_failed():
 
 
 def test_bad_input():
-    fr, blob = _frame(3.0, 0.0, 2.0, subframes=4)
+    fr, blob = _frame(3.0, 0.0, 2.0, sensor=SyntheticSensor(4))
     with pytest.raises(ValueError, match=r"rgb: expected an image of shape \(480, 640\)"):
         estimate_blur(fr.rgb[:100], blob)
     with pytest.raises(ValueError, match=r"rgb: expected an \(H, W, 3\) colour"):
@@ -274,7 +275,9 @@ def test_background_image_keeps_the_blur_right_across_a_structured_background():
     the empty view as a per-pixel background (background subtraction) the speed is right."""
     speed, psi, z = 4.0, math.radians(30.0), 1.2
     obj, bgu = np.array([230.0, 120.0, 40.0]), np.array([40.0, 50.0, 60.0])
-    fr, blob = _frame(speed, psi, z, subframes=8, object_rgb=tuple(obj), background_rgb=tuple(bgu))
+    fr, blob = _frame(
+        speed, psi, z, obj=SyntheticObject(rgb=tuple(obj)), sensor=SyntheticSensor(8), background=SyntheticBackground(rgb=tuple(bgu))
+    )
     # coverage of each pixel by the object, then the same coverage over a structured background
     a = np.clip(np.linalg.norm(fr.rgb.astype(float) - bgu, axis=2) / np.linalg.norm(obj - bgu), 0.0, 1.0)[..., None]
     v0 = int(round(blob.center_uv[1]))

@@ -29,6 +29,8 @@ from vismanip.vision.pointcloud import (  # noqa: E402
     locate_cup_rgbd,
     model_points_from_mesh,
     radius_outlier_mask,
+    IcpSettings,
+    RansacSettings,
     refine_icp,
     register_fpfh_ransac,
     segment_plane,
@@ -83,7 +85,7 @@ def test_pcl_icp_bun0_to_bun4():
     # PCL: identity start, max correspondence distance 0.05, 50 iterations. Open3D's
     # point-to-point ICP is the same algorithm (nearest neighbours + SVD); its stop rule is on
     # relative fitness / RMSE instead of transformation epsilon, so run to the full 50.
-    res = refine_icp(src, tgt, np.eye(4), 0.05, max_iterations=50, relative_fitness=0.0, relative_rmse=0.0)
+    res = refine_icp(src, tgt, np.eye(4), 0.05, IcpSettings(max_iterations=50, relative_fitness=0.0, relative_rmse=0.0))
     assert np.all(np.abs(res.T_target_source - PCL_ICP) <= ICP_TOL)
     assert np.abs(res.T_target_source - PCL_ICP).max() < 1e-4  # measured 4.4e-5 (published values are rounded)
     assert res.success and res.fitness == 1.0 and res.inlier_rmse_m < 0.007
@@ -103,10 +105,10 @@ def test_fpfh_ransac_then_icp_finds_bun4_from_scratch():
     ns, nt = estimate_normals(s, 2.5 * v, viewpoint=None), estimate_normals(t, 2.5 * v, viewpoint=None)
     fs, ft = compute_fpfh(s, ns, 5 * v), compute_fpfh(t, nt, 5 * v)
     assert fs.shape == (len(s), 33) and np.all(fs >= 0)
-    glob = register_fpfh_ransac(s, t, ns, nt, fs, ft, 1.5 * v, seed=1)
+    glob = register_fpfh_ransac(s, t, ns, nt, fs, ft, 1.5 * v, RansacSettings(seed=1))
     assert glob.stage == "ransac" and glob.fitness > 0.8
     assert _rot_deg(glob.T_target_source, gt) < 10.0
-    icp = refine_icp(src, tgt, glob.T_target_source, 0.05, max_iterations=50, relative_fitness=0.0, relative_rmse=0.0)
+    icp = refine_icp(src, tgt, glob.T_target_source, 0.05, IcpSettings(max_iterations=50, relative_fitness=0.0, relative_rmse=0.0))
     assert np.all(np.abs(icp.T_target_source - PCL_ICP) <= ICP_TOL)
 
 
@@ -352,10 +354,12 @@ def test_config_and_argument_errors():
     cam = PinholeCamera(64, 48, 50.0, 50.0, 31.5, 23.5)
     with pytest.raises(ValueError, match=r"depth_m: expected the camera's size 48x64"):
         depth_to_points(np.ones((10, 10)), cam)
-    with pytest.raises(ValueError, match="method: expected one of"):
-        refine_icp(np.zeros((5, 3)), np.zeros((5, 3)), np.eye(4), 0.1, method="plane")
+    with pytest.raises(ValueError, match="IcpSettings.method: expected one of"):
+        IcpSettings(method="plane")
+    with pytest.raises(ValueError, match="RansacSettings.confidence: expected a value in"):
+        RansacSettings(confidence=0.0)
     with pytest.raises(ValueError, match="target_normals: expected"):
-        refine_icp(np.zeros((5, 3)), np.zeros((5, 3)), np.eye(4), 0.1, method="point_to_plane")
+        refine_icp(np.zeros((5, 3)), np.zeros((5, 3)), np.eye(4), 0.1, IcpSettings(method="point_to_plane"))
     with pytest.raises(ValueError, match=r"source_fpfh: expected shape \(5, 33\)"):
         p = np.random.default_rng(0).normal(size=(5, 3))
         register_fpfh_ransac(p, p, p, p, np.zeros((5, 30)), np.zeros((5, 33)), 0.01)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..camera.kinect import KINECT_EXPOSURE_S, kinect_thesis_camera
-from ..vision.blur_synthetic import blur_error_study
+from ..vision.blur_synthetic import STUDY_OBJECT, STUDY_SENSOR, BlurSweep, blur_error_study
 
 NAME = "blur-synthetic"
 HELP = "error statistics of the motion-blur velocity estimator on synthetic rendered streaks"
@@ -60,8 +61,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     dirs = tuple(float(d) for d in np.arange(0.0, 360.0, args.direction_step_deg))
     rows = blur_error_study(
-        kinect_thesis_camera(), args.exposure_s, tuple(args.speeds_mps), dirs, (args.depth_min_m, args.depth_max_m),
-        shape=args.shape, subframes=args.subframes, seed=args.seed,
+        kinect_thesis_camera(), args.exposure_s, BlurSweep(tuple(args.speeds_mps), dirs, (args.depth_min_m, args.depth_max_m)),
+        replace(STUDY_OBJECT, shape=args.shape), replace(STUDY_SENSOR, subframes=args.subframes), seed=args.seed,
     )
     speed_err = np.array([r.speed_error for r in rows])
     dir_err = np.array([r.direction_error_deg for r in rows])

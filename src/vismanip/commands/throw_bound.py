@@ -36,7 +36,7 @@ from rich.table import Table
 
 from ..estimation.ballistic_fit import BallisticFitConfig, fit_rays
 from ..estimation.ballistic_tracker import IncrementalBallisticEstimator
-from ..estimation.crb import catch_point_crb
+from ..estimation.crb import BallFlight, CameraPath, PixelNoise, catch_point_crb
 from ..estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
 
 NAME = "throw-bound"
@@ -145,9 +145,9 @@ def _case_results(cfg: MonocularThrowConfig, radius: bool, args: argparse.Namesp
     where asked."""
     th = simulate_monocular_throw(cfg)
     sig_r = float(args.sigma_radius_px) if radius else None
-    kw = {"ball_radius_m": th.ball_radius_m, "sigma_radius_px": sig_r} if radius else {}
-    bound = catch_point_crb(th.p0, th.v0, 0.0, th.t_s, th.T_world_cam, th.camera, float(args.sigma_px),
-                            th.t_arrival_s, model=th.model, **kw)
+    noise = PixelNoise(float(args.sigma_px), th.ball_radius_m if radius else None, sig_r)
+    bound = catch_point_crb(BallFlight(th.p0, th.v0, 0.0, th.model), CameraPath(th.t_s, th.T_world_cam, th.camera), noise,
+                            th.t_arrival_s)
     res: dict = {"crb_m": {f"{c:g}": bound.bound_before_arrival(c) for c in CUTOFFS_S}}
     if args.trials:
         res.update(_monte_carlo(th, radius, sig_r, args, rng))

@@ -28,10 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera.pinhole import PinholeCamera
+from ..types import as_vector
 from .ballistics import BallisticModel
 from .flight_sensitivity import propagate_with_sensitivity
 
-__all__ = ["CatchPointBound", "pixel_measurements", "catch_point_crb"]
+__all__ = ["CatchPointBound", "BallFlight", "CameraPath", "PixelNoise", "pixel_measurements", "catch_point_crb"]
 
 
 @dataclass(frozen=True)
@@ -142,19 +143,67 @@ def pixel_measurements(
     return uv, J_uv, rho, J_rho, z
 
 
+@dataclass(frozen=True)
+class BallFlight:
+    """The true throw: the ball's position ``p0`` (3,, m) and velocity ``v0`` (3,, m/s) at time
+    ``t0_s`` (s), world frame, and its gravity and drag ``model`` (None: no drag, g = 9.81 m/s^2)."""
+
+    p0: np.ndarray
+    v0: np.ndarray
+    t0_s: float = 0.0
+    model: BallisticModel | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p0", as_vector("BallFlight.p0", self.p0, 3, finite=False))
+        object.__setattr__(self, "v0", as_vector("BallFlight.v0", self.v0, 3, finite=False))
+
+
+@dataclass(frozen=True)
+class CameraPath:
+    """Where the camera was at each frame: capture times ``frame_times_s`` (N,, s), the
+    optical-camera poses ``T_world_cam`` (N, 4, 4) at those times (or one (4, 4) pose for a
+    fixed camera) and the intrinsics ``camera``."""
+
+    frame_times_s: np.ndarray
+    T_world_cam: np.ndarray
+    camera: PinholeCamera
+
+    def __post_init__(self) -> None:
+        t = np.asarray(self.frame_times_s, dtype=float).reshape(-1)
+        object.__setattr__(self, "frame_times_s", t)
+        object.__setattr__(self, "T_world_cam", _as_poses(self.T_world_cam, len(t)))
+
+
+@dataclass(frozen=True)
+class PixelNoise:
+    """The measurement noise: centroid noise ``sigma_px`` per image axis (px, > 0); with both
+    ``ball_radius_m`` (m) and ``sigma_radius_px`` (px, > 0) the apparent radius is a
+    measurement too."""
+
+    sigma_px: float
+    ball_radius_m: float | None = None
+    sigma_radius_px: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.sigma_px > 0:
+            raise ValueError(f"PixelNoise.sigma_px must be > 0 px, got {self.sigma_px!r}")
+        if (self.ball_radius_m is None) != (self.sigma_radius_px is None):
+            raise ValueError("PixelNoise: give both ball_radius_m and sigma_radius_px, or neither")
+        if self.sigma_radius_px is not None and not self.sigma_radius_px > 0:
+            raise ValueError(f"PixelNoise.sigma_radius_px must be > 0 px, got {self.sigma_radius_px!r}")
+
+    @property
+    def uses_radius(self) -> bool:
+        """Whether the apparent radius is measured."""
+        return self.ball_radius_m is not None and self.sigma_radius_px is not None
+
+
 def catch_point_crb(
-    p0: np.ndarray,
-    v0: np.ndarray,
-    t0_s: float,
-    frame_times_s: np.ndarray,
-    T_world_cam: np.ndarray,
-    camera: PinholeCamera,
-    sigma_px: float,
+    flight: BallFlight,
+    path: CameraPath,
+    noise: PixelNoise,
     t_arrival_s: float,
     *,
-    model: BallisticModel | None = None,
-    ball_radius_m: float | None = None,
-    sigma_radius_px: float | None = None,
     estimate_drag: bool = False,
     require_in_image: bool = True,
     step_s: float = 0.025,
@@ -163,14 +212,10 @@ def catch_point_crb(
 
     Parameters
     ----------
-    p0, v0 : (3,) true ball position (m) and velocity (m/s) at ``t0_s`` (s), world.
-    frame_times_s : (N,) capture times of the frames, s.
-    T_world_cam : (N, 4, 4) (or (4, 4) for a fixed camera) optical-camera poses at those times.
-    camera : intrinsics.
-    sigma_px : centroid noise per image axis, px (> 0).
+    flight : the true throw (p0, v0 at t0_s, and its ballistic model).
+    path : the frames' capture times, the camera poses then, and the intrinsics.
+    noise : centroid noise, and optionally the ball radius and its image-radius noise.
     t_arrival_s : time of the catch point, s.
-    model : true gravity and drag constant (default: no drag, g = 9.81 m/s^2).
-    ball_radius_m, sigma_radius_px : with both, the apparent radius (px) is a measurement too.
     estimate_drag : treat k as unknown (a nuisance parameter, 7 parameters) instead of known.
     require_in_image : frames whose centroid falls outside the image do not count.
     step_s : node spacing of the drag integration, s.
@@ -178,13 +223,27 @@ def catch_point_crb(
     Returns
     -------
     CatchPointBound
+
+    Examples
+    --------
+    A ball thrown toward a fixed camera 3 m away, seen at 50 Hz with 0.5 px noise:
+
+    >>> cam = PinholeCamera.from_fovy(640, 480, 60)
+    >>> T = np.eye(4); T[:3, 3] = [0.0, 0.0, -3.0]
+    >>> flight = BallFlight([0.0, 0.0, 0.0], [0.5, 3.0, -2.0])
+    >>> b = catch_point_crb(flight, CameraPath(np.arange(10) * 0.02, T, cam), PixelNoise(0.5), 0.4)
+    >>> bool(b.used.all()), bool(np.isfinite(b.bound_m[-1])), b.fisher.shape
+    (True, True, (6, 6))
     """
+    p0, v0, t0_s, camera = flight.p0, flight.v0, flight.t0_s, path.camera
+    model = flight.model
+    sigma_px, ball_radius_m, sigma_radius_px = noise.sigma_px, noise.ball_radius_m, noise.sigma_radius_px
     model = BallisticModel() if model is None else model
-    use_radius = _uses_radius(sigma_px, ball_radius_m, sigma_radius_px)
-    t = np.asarray(frame_times_s, dtype=float).reshape(-1)
+    use_radius = noise.uses_radius
+    t = path.frame_times_s
     order = np.argsort(t, kind="stable")
     t = t[order]
-    T = _as_poses(T_world_cam, len(order))[order]
+    T = path.T_world_cam[order]
     n_par = 7 if estimate_drag else 6
     fs = propagate_with_sensitivity(
         p0, v0, model.drag_k, model.gravity, np.r_[t, t_arrival_s], t0_s, step_s=step_s, need_k=estimate_drag
@@ -212,18 +271,6 @@ def catch_point_crb(
         used=used,
         fisher=cum[-1] if N else np.zeros((n_par, n_par)),
     )
-
-
-def _uses_radius(sigma_px: float, ball_radius_m: float | None, sigma_radius_px: float | None) -> bool:
-    """Checks the noise arguments of :func:`catch_point_crb`; whether the radius is measured."""
-    if not sigma_px > 0:
-        raise ValueError(f"catch_point_crb: sigma_px must be > 0 px, got {sigma_px!r}")
-    use_radius = ball_radius_m is not None and sigma_radius_px is not None
-    if (ball_radius_m is None) != (sigma_radius_px is None):
-        raise ValueError("catch_point_crb: give both ball_radius_m and sigma_radius_px, or neither")
-    if use_radius and not sigma_radius_px > 0:
-        raise ValueError(f"catch_point_crb: sigma_radius_px must be > 0 px, got {sigma_radius_px!r}")
-    return use_radius
 
 
 def _catch_point_bounds(cum: np.ndarray, J_a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

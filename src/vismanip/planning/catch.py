@@ -26,7 +26,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..robot.ik import solve_ik
+from ..robot.ik import IKSettings, IKTarget, solve_ik
 from ..robot.kinematics import fk, jacobian, manipulability
 from ..spatial import angle_between, rot_axis_angle
 from ..robot.spec import RobotSpec
@@ -213,7 +213,10 @@ def _evaluate_candidate(
     """Steps 2-5 of the module doc for one candidate time ``t``: IK with the cup axis ``z``,
     the follow velocity, ruckig's minimum time and the slack, and the score."""
     spec, T_ee_tool = arm.spec, arm.T_ee_tool
-    ik = solve_ik(spec, p, seed, z_target=z, T_ee_tool=T_ee_tool, q_preferred=seed, limit_margin=cfg.limit_margin, max_iterations=60)
+    ik = solve_ik(
+        spec, IKTarget(p, z=z, T_ee_tool=T_ee_tool), seed, q_preferred=seed,
+        settings=IKSettings(limit_margin=cfg.limit_margin, max_iterations=60),
+    )
     if not ik.success:
         return _Candidate(plan=None, score=-np.inf, reason=f"no IK solution ({ik.reason})", seed=seed)
     J = jacobian(spec, ik.q, T_ee_tool[:3, 3])

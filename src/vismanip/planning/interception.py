@@ -43,6 +43,7 @@ from ..robot.ik_crs import CrsIKResult, crs_ik_position
 from ..robot.kinematics import fk
 from ..robot.models.crs_catalyst5 import CRS_TABLE6_LIMITS, WorkingVolume
 from ..robot.spec import RobotSpec
+from ..types import as_vector
 
 __all__ = [
     "THESIS_REACTION_S",
@@ -55,8 +56,13 @@ __all__ = [
     "SigmoidProfile",
     "JointTrajectory",
     "InterceptionPlan",
+    "JointState",
+    "InterceptionTarget",
+    "InterceptionSettings",
+    "ACCEL_MODES",
     "plan_interception",
     "Rendezvous",
+    "RendezvousSettings",
     "earliest_rendezvous",
     "time_to_reach",
     "ReachableVolume",
@@ -284,23 +290,86 @@ class InterceptionPlan:
         return self.trajectory is not None and bool(np.all(self.trajectory.arrival_s <= self.deadline_s + 1e-9))
 
 
-def _interception_inputs(
-    spec: RobotSpec, q_now, qd_now, p_target_world, time_to_target_s: float, accel: str
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """The checked inputs of :func:`plan_interception`: q0 (n,), v0 (n,), p_w (3,), t."""
-    check_positive("time_to_target_s", time_to_target_s)
-    if accel not in ("thesis", "arrive", "limit"):
-        raise ValueError(f"plan_interception: accel must be 'thesis', 'arrive' or 'limit', got {accel!r}")
-    q0 = np.asarray(q_now, dtype=float)
+@dataclass(frozen=True)
+class JointState:
+    """Where the arm is now: joint positions ``q`` (n,, rad), velocities ``qd`` (n,, rad/s;
+    None: at rest) and the absolute time ``t_s`` (s) they hold at."""
+
+    q: np.ndarray
+    qd: np.ndarray | None = None
+    t_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        q = as_vector("JointState.q", self.q, finite=False)
+        object.__setattr__(self, "q", q)
+        if self.qd is not None:
+            object.__setattr__(self, "qd", as_vector("JointState.qd", self.qd, len(q), finite=False))
+
+
+@dataclass(frozen=True)
+class InterceptionTarget:
+    """Where the object will be, ``p_world`` (3,, m, world frame; eqs. 24-26), and how long from
+    now, ``time_s`` (t of eq. 45, s, > 0)."""
+
+    p_world: np.ndarray
+    time_s: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p_world", as_vector("InterceptionTarget.p_world", self.p_world, 3, finite=False))
+        check_positive("InterceptionTarget.time_s", self.time_s)
+
+
+ACCEL_MODES = ("thesis", "arrive", "limit")
+
+
+@dataclass(frozen=True)
+class InterceptionSettings:
+    """How :func:`plan_interception` plans.
+
+    Attributes
+    ----------
+    accel : the sigmoid blocks' acceleration (module doc): "thesis" (eq. 45), "arrive"
+        (4 dtheta / t^2) or "limit" (qdd_max); always saturated at qdd_max.
+    working_volume : when given, targets outside it are rejected (the thesis: the object must
+        be inside the working volume after the interval).
+    elbow : IK branch, "up", "down" or "auto".
+    min_accel : floor of the blocks' acceleration, rad/s^2 (a joint that needs no motion), > 0.
+    T_world_base : (4, 4) the arm's base in the world (None: identity, the thesis' world
+        frame is the robot's base).
+    """
+
+    accel: Literal["thesis", "arrive", "limit"] = "thesis"
+    working_volume: WorkingVolume | None = None
+    elbow: Literal["up", "down", "auto"] = "up"
+    min_accel: float = 1e-3
+    T_world_base: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.accel not in ACCEL_MODES:
+            raise ValueError(f"InterceptionSettings.accel must be 'thesis', 'arrive' or 'limit', got {self.accel!r}")
+        if self.elbow not in ("up", "down", "auto"):
+            raise ValueError(f"InterceptionSettings.elbow must be 'up', 'down' or 'auto', got {self.elbow!r}")
+        check_positive("InterceptionSettings.min_accel", self.min_accel)
+        object.__setattr__(self, "T_world_base", _base_pose("InterceptionSettings", self.T_world_base))
+
+
+def _base_pose(owner: str, T_world_base: np.ndarray | None) -> np.ndarray | None:
+    """``T_world_base`` as a (4, 4) float array (None stays None), or a ValueError naming it."""
+    if T_world_base is None:
+        return None
+    T = np.asarray(T_world_base, dtype=float)
+    if T.shape != (4, 4):
+        raise ValueError(f"{owner}.T_world_base: expected shape (4, 4), got {T.shape}")
+    return T
+
+
+def _interception_inputs(spec: RobotSpec, current: JointState) -> tuple[np.ndarray, np.ndarray]:
+    """The joint state of :func:`plan_interception` checked against the arm: q0 (n,), v0 (n,)."""
+    q0 = current.q
     if q0.shape != (spec.n,):
-        raise ValueError(f"plan_interception: expected q_now of shape ({spec.n},), got {q0.shape}")
-    v0 = np.zeros(spec.n) if qd_now is None else np.asarray(qd_now, dtype=float)
-    if v0.shape != (spec.n,):
-        raise ValueError(f"plan_interception: expected qd_now of shape ({spec.n},), got {v0.shape}")
-    p_w = np.asarray(p_target_world, dtype=float)
-    if p_w.shape != (3,):
-        raise ValueError(f"plan_interception: expected p_target_world of shape (3,), got {p_w.shape}")
-    return q0, v0, p_w, float(time_to_target_s)
+        raise ValueError(f"plan_interception: expected current.q of shape ({spec.n},), got {q0.shape}")
+    v0 = np.zeros(spec.n) if current.qd is None else current.qd
+    return q0, v0
 
 
 def _block_accelerations(
@@ -341,36 +410,37 @@ def _plan_failures(spec: RobotSpec, ik: CrsIKResult, traj: JointTrajectory, t: f
 
 def plan_interception(
     spec: RobotSpec,
-    q_now: np.ndarray,
-    p_target_world: np.ndarray,
-    time_to_target_s: float,
-    qd_now: np.ndarray | None = None,
-    accel: Literal["thesis", "arrive", "limit"] = "thesis",
-    working_volume: WorkingVolume | None = None,
-    elbow: Literal["up", "down", "auto"] = "up",
-    t0_s: float = 0.0,
-    min_accel: float = 1e-3,
-    T_world_base: np.ndarray | None = None,
+    current: JointState,
+    target: InterceptionTarget,
+    settings: InterceptionSettings = InterceptionSettings(),
 ) -> InterceptionPlan:
-    """Plan the arm's motion to ``p_target_world``, reached ``time_to_target_s`` from now.
+    """Plan the arm's motion to ``target.p_world``, reached ``target.time_s`` from now.
 
     Parameters
     ----------
     spec : the CataLyst-5 (or a spec with its kinematics), limits included.
-    q_now, qd_now : (5,) current joint positions (rad) and velocities (rad/s; default rest).
-    p_target_world : (3,) predicted object position (eqs. 24-26), world frame, m.
-    time_to_target_s : t of eq. 45, s (> 0).
-    accel : the sigmoid blocks' acceleration (module doc): "thesis" (eq. 45), "arrive"
-        (4 dtheta / t^2) or "limit" (qdd_max); always saturated at qdd_max.
-    working_volume : when given, targets outside it are rejected (the thesis: the object must
-        be inside the working volume after the interval).
-    elbow : IK branch.
-    t0_s : absolute start time of the trajectory, s.
-    min_accel : floor of the blocks' acceleration, rad/s^2 (a joint that needs no motion).
-    T_world_base : (4, 4) the arm's base in the world (default identity: the thesis' world
-        frame is the robot's base).
+    current : (5,) joint positions (rad) and velocities (rad/s; default rest) now, and the
+        absolute time the trajectory starts at, s.
+    target : the predicted object position (eqs. 24-26), world frame, and t of eq. 45.
+    settings : the blocks' acceleration, the working volume, the IK branch, the acceleration
+        floor and the arm's base in the world.
+
+    Examples
+    --------
+    The CataLyst-5 with the Table 6 limits, from home to a point 0.1 s away:
+
+    >>> from vismanip.robot.models.crs_catalyst5 import crs_catalyst5, crs_working_volume
+    >>> spec = crs_catalyst5("table6")
+    >>> wv = crs_working_volume(spec)
+    >>> target = InterceptionTarget(wv.center + np.array([0.05, 0.10, -0.05]), 0.1)
+    >>> plan = plan_interception(spec, JointState(spec.q_home), target, InterceptionSettings("arrive", wv))
+    >>> plan.success, plan.reason, plan.miss_at_deadline_m < 1e-9
+    (True, 'ok', True)
     """
-    q0, v0, p_w, t = _interception_inputs(spec, q_now, qd_now, p_target_world, time_to_target_s, accel)
+    q0, v0 = _interception_inputs(spec, current)
+    p_w, t, t0_s = target.p_world, float(target.time_s), current.t_s
+    accel, working_volume, elbow = settings.accel, settings.working_volume, settings.elbow
+    min_accel, T_world_base = settings.min_accel, settings.T_world_base
     if working_volume is not None and not working_volume.contains(p_w):
         return InterceptionPlan(
             success=False,
@@ -379,7 +449,7 @@ def plan_interception(
             p_target_world=p_w,
             deadline_s=t,
         )
-    T_wb = np.eye(4) if T_world_base is None else np.asarray(T_world_base, dtype=float)
+    T_wb = np.eye(4) if T_world_base is None else T_world_base
     p_b = np.linalg.solve(T_wb, np.append(p_w, 1.0))[:3]
     ik = crs_ik_position(p_b, q4=q0[3], q5=q0[4], spec=spec, elbow=elbow, check_limits=True)
     if not np.all(np.isfinite(ik.q)):
@@ -461,32 +531,60 @@ def time_to_reach(
     return float(t), ik.q
 
 
+@dataclass(frozen=True)
+class RendezvousSettings:
+    """Constraints of :func:`earliest_rendezvous`: candidates outside ``working_volume`` (when
+    given) are skipped; the arm must arrive ``slack_s`` (s, >= 0) before the object; its base
+    is at ``T_world_base`` (4, 4) in the world (None: identity)."""
+
+    working_volume: WorkingVolume | None = None
+    slack_s: float = 0.0
+    T_world_base: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if not self.slack_s >= 0:
+            raise ValueError(f"RendezvousSettings.slack_s: expected a value >= 0 s, got {self.slack_s!r}")
+        object.__setattr__(self, "T_world_base", _base_pose("RendezvousSettings", self.T_world_base))
+
+
 def earliest_rendezvous(
     spec: RobotSpec,
-    q_now: np.ndarray,
-    qd_now: np.ndarray,
-    t_now_s: float,
+    current: JointState,
     predict,
     times_s: Sequence[float],
-    working_volume: WorkingVolume | None = None,
-    slack_s: float = 0.0,
-    T_world_base: np.ndarray | None = None,
+    settings: RendezvousSettings = RendezvousSettings(),
 ) -> Rendezvous:
-    """The earliest of ``times_s`` at which the arm, starting now from ``(q_now, qd_now)``, can
-    be at rest at the object's predicted position (wrist held, the analytic IK within the joint
-    ranges, each joint's time-optimal profile at its velocity and acceleration limits).
+    """The earliest of ``times_s`` at which the arm, starting from ``current`` (its joint
+    positions and velocities at time ``current.t_s``), can be at rest at the object's predicted
+    position (wrist held, the analytic IK within the joint ranges, each joint's time-optimal
+    profile at its velocity and acceleration limits).
 
     Parameters
     ----------
+    current : the arm's joint state now.
     predict : callable ``t_s -> (3,)`` the object's predicted world position at absolute time t.
     times_s : candidate absolute times, s, in increasing order.
-    working_volume : candidates outside it are skipped.
-    slack_s : the arm must arrive this long before the object, s.
+    settings : the working volume, the slack and the arm's base in the world.
 
     Returns
     -------
     :class:`Rendezvous`; when no candidate is early enough, the least late one (success False).
+
+    Examples
+    --------
+    An object 0.5 m beside the volume's centre, crossing it at 3 m/s:
+
+    >>> from vismanip.robot.models.crs_catalyst5 import crs_catalyst5, crs_working_volume
+    >>> spec = crs_catalyst5()
+    >>> wv = crs_working_volume(spec)
+    >>> p0, v0 = wv.center + np.array([0.0, 0.5, 0.05]), np.array([0.0, -3.0, 0.0])
+    >>> rv = earliest_rendezvous(spec, JointState(spec.q_home), lambda t: predict_position(p0, v0, t),
+    ...                          0.005 * np.arange(1, 120), RendezvousSettings(wv))
+    >>> rv.success, round(rv.t_s, 3)
+    (True, 0.12)
     """
+    q_now, qd_now, t_now_s = current.q, current.qd, current.t_s
+    working_volume, slack_s, T_world_base = settings.working_volume, settings.slack_s, settings.T_world_base
     best: tuple[float, float, np.ndarray, np.ndarray, float] | None = None  # (lateness, t, p, q, arrival)
     n_ok = 0
     for t in times_s:

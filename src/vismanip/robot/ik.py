@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..types import as_vector
 from .kinematics import fk, jacobian
 from .spec import RobotSpec
 
-__all__ = ["IKResult", "solve_ik"]
+__all__ = ["IKResult", "IKTarget", "IKSettings", "solve_ik"]
 
 
 @dataclass(frozen=True)
@@ -36,37 +37,85 @@ class IKResult:
     iterations: int
 
 
+@dataclass(frozen=True)
+class IKTarget:
+    """Where :func:`solve_ik` should bring the tool.
+
+    Attributes
+    ----------
+    p : (3,) target position of the tool origin in the base frame, m.
+    z : (3,) desired direction of the tool's z axis in the base frame (5-D task); None: free.
+    R : (3, 3) desired tool orientation in the base frame (6-D task); overrides ``z``.
+    T_ee_tool : (4, 4) tool frame in the ee frame (None: identity, the tool is the ee).
+    """
+
+    p: np.ndarray
+    z: np.ndarray | None = None
+    R: np.ndarray | None = None
+    T_ee_tool: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "p", as_vector("IKTarget.p", self.p, 3, finite=False))
+        if self.z is not None:
+            object.__setattr__(self, "z", as_vector("IKTarget.z", self.z, 3, finite=False))
+        for name, shape in (("R", (3, 3)), ("T_ee_tool", (4, 4))):
+            value = getattr(self, name)
+            if value is not None:
+                a = np.asarray(value, dtype=float)
+                if a.shape != shape:
+                    raise ValueError(f"IKTarget.{name}: expected shape {shape}, got {a.shape}")
+                object.__setattr__(self, name, a)
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    """How :func:`solve_ik` iterates (module doc).
+
+    Attributes
+    ----------
+    limit_margin : distance kept from the joint limits, rad (>= 0).
+    max_iterations : stop after that many iterations (>= 1).
+    tol_position_m, tol_angle_rad : converged when the position error (m) and the axis error
+        (rad) are both below these (> 0).
+    damping : lambda of the damped least squares (>= 0).
+    null_gain : k_null, the gain toward the preferred posture in the null space (>= 0).
+    """
+
+    limit_margin: float = 0.02
+    max_iterations: int = 100
+    tol_position_m: float = 1e-4
+    tol_angle_rad: float = 1e-3
+    damping: float = 0.02
+    null_gain: float = 0.1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, (int, np.integer)) or self.max_iterations < 1:
+            raise ValueError(f"IKSettings.max_iterations: expected an integer >= 1, got {self.max_iterations!r}")
+        for name in ("tol_position_m", "tol_angle_rad"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"IKSettings.{name}: expected a value > 0, got {getattr(self, name)!r}")
+        for name in ("limit_margin", "damping", "null_gain"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"IKSettings.{name}: expected a value >= 0, got {getattr(self, name)!r}")
+
+
 def solve_ik(
     spec: RobotSpec,
-    p_target: np.ndarray,
+    target: IKTarget,
     q0: np.ndarray,
-    z_target: np.ndarray | None = None,
-    R_target: np.ndarray | None = None,
-    T_ee_tool: np.ndarray | None = None,
     q_preferred: np.ndarray | None = None,
-    limit_margin: float = 0.02,
-    max_iterations: int = 100,
-    tol_position_m: float = 1e-4,
-    tol_angle_rad: float = 1e-3,
-    damping: float = 0.02,
-    null_gain: float = 0.1,
+    settings: IKSettings = IKSettings(),
 ) -> IKResult:
     """Inverse kinematics of a tool frame (see module doc).
 
     Parameters
     ----------
     spec : the arm.
-    p_target : (3,) target position of the tool origin in the base frame, m.
+    target : the tool position, optionally its z axis or full orientation, and the tool frame.
     q0 : (n,) initial guess, rad.
-    z_target : (3,) desired direction of the tool's z axis in the base frame (5-D task).
-    R_target : (3, 3) desired tool orientation in the base frame (6-D task); overrides z_target.
-    T_ee_tool : (4, 4) tool frame in the ee frame (identity by default).
-    q_preferred : (n,) posture the null space is drawn toward (default: mid-range... q0).
-    limit_margin : distance kept from the joint limits, rad.
-    max_iterations, tol_position_m, tol_angle_rad : stop after that many iterations, or when
-        the position error (m) and the axis error (rad) are both below their tolerances.
-    damping : lambda of the damped least squares (module doc).
-    null_gain : k_null, the gain toward ``q_preferred`` in the null space.
+    q_preferred : (n,) posture the null space is drawn toward (default: ``q0`` clipped into
+        the limits).
+    settings : limit margin, iterations, tolerances, damping and null-space gain.
 
     Examples
     --------
@@ -75,16 +124,18 @@ def solve_ik(
     >>> from vismanip.robot.models import get_robot
     >>> panda = get_robot("panda")
     >>> p = fk(panda, panda.q_home + 0.1)[:3, 3]
-    >>> res = solve_ik(panda, p, panda.q_home)
+    >>> res = solve_ik(panda, IKTarget(p), panda.q_home)
     >>> res.success, res.reason, res.position_error_m < 1e-4
     (True, 'converged', True)
     """
-    T_tool = np.eye(4) if T_ee_tool is None else np.asarray(T_ee_tool, dtype=float)
-    p_target = np.asarray(p_target, dtype=float)
+    limit_margin, max_iterations = settings.limit_margin, settings.max_iterations
+    tol_position_m, tol_angle_rad = settings.tol_position_m, settings.tol_angle_rad
+    damping, null_gain = settings.damping, settings.null_gain
+    T_tool = np.eye(4) if target.T_ee_tool is None else target.T_ee_tool
+    p_target, z_target, R_target = target.p, target.z, target.R
     q = np.clip(np.asarray(q0, dtype=float), spec.q_min + limit_margin, spec.q_max - limit_margin)
     q_pref = q.copy() if q_preferred is None else np.asarray(q_preferred, dtype=float)
     if z_target is not None:
-        z_target = np.asarray(z_target, dtype=float)
         z_target = z_target / np.linalg.norm(z_target)
     lo, hi = spec.q_min + limit_margin, spec.q_max - limit_margin
     pos_err = ang_err = np.inf

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..planning.catch import CatchPlan
 from ..planning.otg import OnlineTrajectory, OTGLimits
-from ..robot.ik import solve_ik
+from ..robot.ik import IKTarget, solve_ik
 from ..robot.kinematics import fk, jacobian
 from ..robot.spec import RobotSpec
 from ..runtime import JointCommand
@@ -67,7 +67,7 @@ class CatchMotion:
         v_cup = (J @ self.otg.qd)[:3]
         p_stop = T[:3, 3] + v_cup * self.config.absorb_time_s / 2.0
         z_stop = self.up_base if self.config.upright else T[:3, 2]
-        ik = solve_ik(self.spec, p_stop, q_c, z_target=z_stop, T_ee_tool=self.T_ee_tool, q_preferred=q_c)
+        ik = solve_ik(self.spec, IKTarget(p_stop, z=z_stop, T_ee_tool=self.T_ee_tool), q_c, q_preferred=q_c)
         self.stop_ik_ok = ik.success
         if ik.success:
             return ik.q

@@ -35,7 +35,7 @@ from ..camera.pinhole import PinholeCamera
 from ..config import check_nonnegative, check_positive, check_range
 from ..estimation.image_trajectory import ImageTrajectoryEstimator, TrajectoryEstimate, TrajectoryFitConfig
 from ..planning.otg import OnlineTrajectory, OTGLimits
-from ..robot.ik import solve_ik
+from ..robot.ik import IKTarget, solve_ik
 from ..robot.kinematics import fk
 from ..spatial import inv_T, rotation_between
 from ..features.stereo_points import link_point_jacobian, stereo_feature_jacobian, stereo_feature_vector, stereo_targets
@@ -463,7 +463,7 @@ class _StereoCatcherBase:
                 T = fk(self.spec, q, tool.T_ee_tool)
                 # the smallest rotation that brings the cup axis up (no spin about the axis)
                 R_target = rotation_between(T[:3, 2], up) @ T[:3, :3]
-                ik = solve_ik(self.spec, T[:3, 3], q, R_target=R_target, T_ee_tool=tool.T_ee_tool, q_preferred=q)
+                ik = solve_ik(self.spec, IKTarget(T[:3, 3], R=R_target, T_ee_tool=tool.T_ee_tool), q, q_preferred=q)
                 if ik.success:
                     st.q_upright = ik.q
         st.settle.step(st.q_upright, np.zeros(self.n))

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..camera.pinhole import PinholeCamera
 from ..estimation.ballistics import BallisticModel
-from ..estimation.crb import catch_point_crb
+from ..estimation.crb import BallFlight, CameraPath, PixelNoise, catch_point_crb
 from ..spatial import inv_T, transform_points
 
 __all__ = ["LEAD_TIMES_S", "analyse_catch_episode", "summarise_predictions"]
@@ -107,8 +107,8 @@ def analyse_catch_episode(
     p_arr = p_true(float(t_arr))
     use_r = use_radius and math.isfinite(sigma_r) and sigma_r > 0
     bound = catch_point_crb(
-        p0, v0, 0.0, det[:, 0], T_det, camera, sigma_px, float(t_arr), model=model_true,
-        ball_radius_m=ball_radius_m if use_r else None, sigma_radius_px=sigma_r if use_r else None,
+        BallFlight(p0, v0, 0.0, model_true), CameraPath(det[:, 0], T_det, camera),
+        PixelNoise(sigma_px, ball_radius_m if use_r else None, sigma_r if use_r else None), float(t_arr),
     )
     for dt in LEAD_TIMES_S:
         t_cut = float(t_arr) - dt

@@ -16,14 +16,25 @@ the pinhole projection of its 3D centre, so motion in depth is rendered as the c
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 
 from ..camera.pinhole import PinholeCamera
 
-__all__ = ["SyntheticBlurFrame", "render_blurred_object", "BlurStudyRow", "blur_error_study"]
+__all__ = [
+    "SyntheticObject",
+    "SyntheticBackground",
+    "SyntheticSensor",
+    "SyntheticBlurFrame",
+    "render_blurred_object",
+    "BlurStudyRow",
+    "BlurSweep",
+    "STUDY_OBJECT",
+    "STUDY_SENSOR",
+    "blur_error_study",
+]
 
 
 @dataclass(frozen=True)
@@ -57,23 +68,91 @@ def _inside(shape: str, du: np.ndarray, dv: np.ndarray, half_u: float, half_v: f
     return (np.abs(a) <= half_u) & (np.abs(b) <= half_v)
 
 
+@dataclass(frozen=True)
+class SyntheticObject:
+    """The flat object of :func:`render_blurred_object`, facing the camera.
+
+    Attributes
+    ----------
+    shape : "disc" (diameter ``size_m[0]``) or "box" (``size_m`` = width, height, m, rotated by
+        ``box_angle_rad`` in the image).
+    size_m : (2,) m, > 0.
+    box_angle_rad : the box's rotation in the image, rad.
+    rgb : its colour, grey levels.
+    """
+
+    shape: Literal["disc", "box"] = "disc"
+    size_m: tuple[float, float] = (0.08, 0.08)
+    box_angle_rad: float = 0.0
+    rgb: tuple[float, float, float] = (230.0, 120.0, 40.0)
+
+    def __post_init__(self) -> None:
+        if self.shape not in ("disc", "box"):
+            raise ValueError(f"SyntheticObject.shape must be 'disc' or 'box', got {self.shape!r}")
+        if len(self.size_m) != 2 or not all(x > 0 for x in self.size_m):
+            raise ValueError(f"SyntheticObject.size_m: expected two sizes > 0 m, got {self.size_m!r}")
+        if len(self.rgb) != 3:
+            raise ValueError(f"SyntheticObject.rgb: expected 3 grey levels, got {self.rgb!r}")
+
+
+@dataclass(frozen=True)
+class SyntheticBackground:
+    """The uniform background behind the object: its colour ``rgb`` (grey levels) and depth
+    ``depth_m`` (m, > 0)."""
+
+    rgb: tuple[float, float, float] = (40.0, 50.0, 60.0)
+    depth_m: float = 3.5
+
+    def __post_init__(self) -> None:
+        if len(self.rgb) != 3:
+            raise ValueError(f"SyntheticBackground.rgb: expected 3 grey levels, got {self.rgb!r}")
+        if not self.depth_m > 0:
+            raise ValueError(f"SyntheticBackground.depth_m: expected a value > 0 m, got {self.depth_m!r}")
+
+
+@dataclass(frozen=True)
+class SyntheticSensor:
+    """How the RGB-D camera of :func:`render_blurred_object` renders (module doc).
+
+    Attributes
+    ----------
+    subframes : K, renders averaged over the exposure (integer >= 1).
+    supersample : samples per pixel side in each render (integer >= 1).
+    depth_fraction : when in the exposure the depth image is taken, in [0, 1].
+    depth_noise_coeff : sigma_z = coeff z^2 (1/m); 0 for exact depth.
+    rgb_noise_sigma : Gaussian pixel noise, grey levels; 0 for none.
+    depth_range_m : (near, far) m; depths outside are NaN.
+    """
+
+    subframes: int = 32
+    supersample: int = 4
+    depth_fraction: float = 0.5
+    depth_noise_coeff: float = 0.0
+    rgb_noise_sigma: float = 0.0
+    depth_range_m: tuple[float, float] = (0.8, 4.0)
+
+    def __post_init__(self) -> None:
+        for name in ("subframes", "supersample"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"SyntheticSensor.{name} must be an integer >= 1, got {value!r}")
+        if not 0.0 <= self.depth_fraction <= 1.0:
+            raise ValueError(f"SyntheticSensor.depth_fraction must be in [0, 1], got {self.depth_fraction!r}")
+        for name in ("depth_noise_coeff", "rgb_noise_sigma"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"SyntheticSensor.{name}: expected a value >= 0, got {getattr(self, name)!r}")
+        if len(self.depth_range_m) != 2:
+            raise ValueError(f"SyntheticSensor.depth_range_m: expected (near, far) m, got {self.depth_range_m!r}")
+
+
 def render_blurred_object(
     camera: PinholeCamera,
     p_cam_mid: np.ndarray,
     v_cam: np.ndarray,
     exposure_s: float,
-    shape: Literal["disc", "box"] = "disc",
-    size_m: tuple[float, float] = (0.08, 0.08),
-    box_angle_rad: float = 0.0,
-    object_rgb: tuple[float, float, float] = (230.0, 120.0, 40.0),
-    background_rgb: tuple[float, float, float] = (40.0, 50.0, 60.0),
-    background_depth_m: float = 3.5,
-    subframes: int = 32,
-    supersample: int = 4,
-    depth_fraction: float = 0.5,
-    depth_noise_coeff: float = 0.0,
-    rgb_noise_sigma: float = 0.0,
-    depth_range_m: tuple[float, float] = (0.8, 4.0),
+    obj: SyntheticObject = SyntheticObject(),
+    background: SyntheticBackground = SyntheticBackground(),
+    sensor: SyntheticSensor = SyntheticSensor(),
     rng: np.random.Generator | None = None,
 ) -> SyntheticBlurFrame:
     """Render one blurred RGB-D frame (module doc).
@@ -84,27 +163,23 @@ def render_blurred_object(
     p_cam_mid : (3,) object centre at mid-exposure in the optical frame, m.
     v_cam : (3,) velocity in the optical frame, m/s.
     exposure_s : exposure T, s.
-    shape : "disc" (diameter ``size_m[0]``) or "box" (``size_m`` = width, height, m, rotated by
-        ``box_angle_rad`` in the image).
-    subframes : K, renders averaged over the exposure.
-    supersample : samples per pixel side in each render.
-    depth_fraction : when in the exposure the depth image is taken.
-    depth_noise_coeff : sigma_z = coeff z^2 (1/m); 0 for exact depth.
-    rgb_noise_sigma : Gaussian pixel noise, grey levels.
+    obj : the object's shape, size, (box) angle and colour.
+    background : the background's colour and depth.
+    sensor : sub-frames, supersampling, when the depth is taken, noise and depth range.
+    rng : the noise's generator (default: seeded with 0).
 
     An 8 cm disc 2 m away moving at 3 m/s across a 100 px focal length for 20 ms: 3 px of blur.
 
     >>> cam = PinholeCamera(80, 60, 100.0, 100.0, 39.5, 29.5)
-    >>> fr = render_blurred_object(cam, [0.0, 0.0, 2.0], [3.0, 0.0, 0.0], 0.02, subframes=4, supersample=2)
+    >>> sensor = SyntheticSensor(subframes=4, supersample=2)
+    >>> fr = render_blurred_object(cam, [0.0, 0.0, 2.0], [3.0, 0.0, 0.0], 0.02, sensor=sensor)
     >>> np.round(fr.blur_px, 3).tolist(), fr.rgb.shape, float(fr.depth_m[30, 40])
     ([3.0, 0.0], (60, 80, 3), 2.0)
     """
-    if shape not in ("disc", "box"):
-        raise ValueError(f"render_blurred_object: shape must be 'disc' or 'box', got {shape!r}")
-    if not isinstance(subframes, int) or subframes < 1 or not isinstance(supersample, int) or supersample < 1:
-        raise ValueError(f"render_blurred_object: subframes and supersample must be integers >= 1, got {subframes!r}, {supersample!r}")
-    if not 0.0 <= depth_fraction <= 1.0:
-        raise ValueError(f"render_blurred_object: depth_fraction must be in [0, 1], got {depth_fraction!r}")
+    shape, size_m, box_angle_rad, object_rgb = obj.shape, obj.size_m, obj.box_angle_rad, obj.rgb
+    background_rgb, background_depth_m = background.rgb, background.depth_m
+    subframes, supersample, depth_fraction = sensor.subframes, sensor.supersample, sensor.depth_fraction
+    depth_noise_coeff, rgb_noise_sigma, depth_range_m = sensor.depth_noise_coeff, sensor.rgb_noise_sigma, sensor.depth_range_m
     rng = np.random.default_rng(0) if rng is None else rng
     p_mid = np.asarray(p_cam_mid, dtype=float)
     v = np.asarray(v_cam, dtype=float)
@@ -217,44 +292,79 @@ def _failed_row(speed: float, direction_deg: float, z: float, reason: str) -> Bl
                         direction_error_deg=float("nan"), sign=0, regime=reason)
 
 
+@dataclass(frozen=True)
+class BlurSweep:
+    """The frames of :func:`blur_error_study`: one per (speed, direction) pair, each at a depth
+    drawn uniformly from ``depth_range_m``.
+
+    Attributes
+    ----------
+    speeds_mps : object speeds, m/s (>= 0; a speed of 0 gives a NaN speed error).
+    directions_deg : directions of the motion in the image, from u towards v, deg.
+    depth_range_m : (near, far) range of the drawn depths, m, 0 < near <= far.
+    """
+
+    speeds_mps: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0)
+    directions_deg: tuple[float, ...] = tuple(range(0, 360, 30))
+    depth_range_m: tuple[float, float] = (1.5, 2.5)
+
+    def __post_init__(self) -> None:
+        if not all(v >= 0 for v in self.speeds_mps):
+            raise ValueError(f"BlurSweep.speeds_mps: expected speeds >= 0 m/s, got {self.speeds_mps!r}")
+        if len(self.depth_range_m) != 2 or not 0 < self.depth_range_m[0] <= self.depth_range_m[1]:
+            raise ValueError(f"BlurSweep.depth_range_m: expected (near, far) with 0 < near <= far, m, got {self.depth_range_m!r}")
+
+
+STUDY_OBJECT = SyntheticObject(size_m=(0.08, 0.06))
+"""The default object of :func:`blur_error_study`: an 8 cm disc (a box 8 x 6 cm)."""
+STUDY_SENSOR = SyntheticSensor(subframes=8, rgb_noise_sigma=1.5, depth_noise_coeff=1.6e-3)
+"""The default sensor of :func:`blur_error_study`: 8 sub-frames, Kinect-like noise."""
+
+
 def blur_error_study(
     camera: PinholeCamera,
     exposure_s: float,
-    speeds_mps: tuple[float, ...] = (2.0, 3.0, 4.0, 5.0, 6.0, 7.0),
-    directions_deg: tuple[float, ...] = tuple(range(0, 360, 30)),
-    depth_range_m: tuple[float, float] = (1.5, 2.5),
-    shape: Literal["disc", "box"] = "disc",
-    size_m: tuple[float, float] = (0.08, 0.06),
-    subframes: int = 8,
-    rgb_noise_sigma: float = 1.5,
-    depth_noise_coeff: float = 1.6e-3,
+    sweep: BlurSweep = BlurSweep(),
+    obj: SyntheticObject = STUDY_OBJECT,
+    sensor: SyntheticSensor = STUDY_SENSOR,
     seed: int = 0,
 ) -> list[BlurStudyRow]:
     """Render one frame per (speed, direction) with motion parallel to the image plane at a
     random depth, position and (box) orientation, run the depth-blob detector and the blur
     velocity estimator on it, and return the errors. Depth is taken at the sub-frame after
     mid-exposure (fraction 1/2 + 1/(2K)), as the lab's cameras do, and the estimator is told so.
+
+    Parameters
+    ----------
+    camera : intrinsics.
+    exposure_s : exposure T, s.
+    sweep : the speeds, directions and depth range of the frames.
+    obj : the object's shape, size and colour (its box angle is drawn per frame instead).
+    sensor : sub-frames, supersampling, noise and depth range (the depth fraction is set as
+        above instead).
+    seed : seed of the draws and the noise.
     """
     from .depth_blobs import detect_depth_blob  # local: keep this module light to import
     from .motion_blur import BlurConfig, blur_velocity
 
     rng = np.random.default_rng(seed)
+    subframes = sensor.subframes
     frac = 0.5 + 0.5 / subframes if subframes > 1 else 0.5
+    sensor = replace(sensor, depth_fraction=frac)
     cfg = BlurConfig(depth_exposure_fraction=frac)
     rows: list[BlurStudyRow] = []
-    bg_depth = 3.5
-    for speed in speeds_mps:
-        for d in directions_deg:
-            z = rng.uniform(*depth_range_m)
+    background = SyntheticBackground(depth_m=3.5)
+    bg_depth = background.depth_m
+    for speed in sweep.speeds_mps:
+        for d in sweep.directions_deg:
+            z = rng.uniform(*sweep.depth_range_m)
             psi = math.radians(d)
             u = rng.uniform(0.3 * camera.width, 0.7 * camera.width)
             v = rng.uniform(0.3 * camera.height, 0.7 * camera.height)
             p = np.array([(u - camera.cx) * z / camera.fx, (v - camera.cy) * z / camera.fy, z])
             vel = speed * np.array([math.cos(psi), math.sin(psi), 0.0])
             fr = render_blurred_object(
-                camera, p, vel, exposure_s, shape=shape, size_m=size_m, box_angle_rad=rng.uniform(0.0, math.pi),
-                subframes=subframes, depth_fraction=frac, rgb_noise_sigma=rgb_noise_sigma,
-                depth_noise_coeff=depth_noise_coeff, background_depth_m=bg_depth, rng=rng,
+                camera, p, vel, exposure_s, replace(obj, box_angle_rad=rng.uniform(0.0, math.pi)), background, sensor, rng=rng,
             )
             det = detect_depth_blob(fr.depth_m, camera, background_m=bg_depth, margin_m=0.3)
             if not det.success:

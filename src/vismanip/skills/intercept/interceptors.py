@@ -13,6 +13,10 @@ import numpy as np
 from ...camera.kinect import KINECT_DEPTH_RANGE_M
 from ...planning.interception import (
     InterceptionPlan,
+    InterceptionSettings,
+    InterceptionTarget,
+    JointState,
+    RendezvousSettings,
     camera_to_world,
     earliest_rendezvous,
     frames_needed_for_camera,
@@ -210,8 +214,8 @@ class _Interceptor:
         if c.rendezvous == "earliest":
             times = t_now + c.rendezvous_step_s * np.arange(1, int(c.rendezvous_horizon_s / c.rendezvous_step_s) + 1)
             rv = earliest_rendezvous(
-                self.plan_spec, q_now, qd_now, t_now, predict, times,
-                working_volume=self.volume, slack_s=c.rendezvous_slack_s, T_world_base=self.T_world_base,
+                self.plan_spec, JointState(q_now, qd_now, t_now), predict, times,
+                RendezvousSettings(working_volume=self.volume, slack_s=c.rendezvous_slack_s, T_world_base=self.T_world_base),
             )
             if math.isfinite(rv.t_s):
                 t_target, note = rv.t_s, f"earliest rendezvous ({rv.reason})"
@@ -231,7 +235,8 @@ class _Interceptor:
         spec = self.plan_spec
         aim_w, note = aim_point(spec, p_target_w, q_now, self.T_world_base, self.T_base_world, c.nearest_reachable_target)
         plan: InterceptionPlan = plan_interception(
-            spec, q_now, aim_w, T, qd_now=qd_now, accel=c.accel, t0_s=t_now, T_world_base=self.T_world_base,
+            spec, JointState(q_now, qd_now, t_now), InterceptionTarget(aim_w, T),
+            InterceptionSettings(accel=c.accel, T_world_base=self.T_world_base),
         )
         if c.trajectory == "pass-through" and plan.q_target is not None:
             plan = pass_through_plan(plan, spec, q_now, qd_now, T, t_now, aim_w, self.T_world_base)

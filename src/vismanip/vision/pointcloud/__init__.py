@@ -25,7 +25,7 @@ from .cup_model import cup_model_points, model_points_from_mesh
 from .cup_pose import CupPoseConfig, CupPoseResult, estimate_cup_pose, locate_cup_rgbd
 from .features import compute_fpfh, estimate_normals, radius_outlier_mask, voxel_downsample
 from .plane import PlaneFit, segment_plane
-from .registration import RegistrationResult, refine_icp, register_fpfh_ransac
+from .registration import IcpSettings, RansacSettings, RegistrationResult, refine_icp, register_fpfh_ransac
 
 __all__ = [
     "depth_to_points",
@@ -38,6 +38,8 @@ __all__ = [
     "estimate_normals",
     "compute_fpfh",
     "RegistrationResult",
+    "RansacSettings",
+    "IcpSettings",
     "register_fpfh_ransac",
     "refine_icp",
     "cup_model_points",

@@ -16,7 +16,7 @@ from ._open3d import _check_points
 from .conversion import crop_box, depth_to_points
 from .features import _downsample_with_normals, compute_fpfh, estimate_normals, radius_outlier_mask, voxel_downsample
 from .plane import PlaneFit, segment_plane
-from .registration import ICP_METHODS, RegistrationResult, refine_icp, register_fpfh_ransac
+from .registration import ICP_METHODS, IcpSettings, RansacSettings, RegistrationResult, refine_icp, register_fpfh_ransac
 
 __all__ = ["CupPoseConfig", "CupPoseResult", "estimate_cup_pose", "locate_cup_rgbd"]
 
@@ -184,17 +184,17 @@ def estimate_cup_pose(
         if up_u.shape != (3,) or np.linalg.norm(up_u) == 0:
             raise ValueError(f"up: expected a non-zero vector of shape (3,), got {up!r}")
         up_u = up_u / np.linalg.norm(up_u)
+    icp_settings = IcpSettings(method=cfg.icp_method, max_iterations=cfg.icp_max_iterations,
+                               min_fitness=cfg.min_fitness, max_rmse_m=cfg.max_rmse_m)
     best: tuple | None = None
     reasons = []
     for k in range(cfg.restarts):
         glob = register_fpfh_ransac(
             scene_ds, model_ds, scene_nrm, model_nrm, f_scene, f_model, cfg.ransac_distance_voxels * v,
-            max_iterations=cfg.ransac_max_iterations, confidence=cfg.ransac_confidence, seed=cfg.seed + k,
+            RansacSettings(max_iterations=cfg.ransac_max_iterations, confidence=cfg.ransac_confidence, seed=cfg.seed + k),
         )
         icp = refine_icp(
-            scene_ds, model_ds, glob.T_target_source, cfg.icp_distance_voxels * v,
-            method=cfg.icp_method, target_normals=model_nrm, max_iterations=cfg.icp_max_iterations,
-            min_fitness=cfg.min_fitness, max_rmse_m=cfg.max_rmse_m,
+            scene_ds, model_ds, glob.T_target_source, cfg.icp_distance_voxels * v, icp_settings, target_normals=model_nrm,
         )
         T_ref_cup = inv_T(icp.T_target_source)
         reason = icp.reason

@@ -12,7 +12,7 @@ import numpy as np
 from ...config import check_positive
 from ._open3d import _check_points, _cloud, _o3d
 
-__all__ = ["RegistrationResult", "register_fpfh_ransac", "refine_icp", "ICP_METHODS"]
+__all__ = ["RegistrationResult", "RansacSettings", "IcpSettings", "register_fpfh_ransac", "refine_icp", "ICP_METHODS"]
 
 
 # ---------------------------------------------------------------------------- registration
@@ -55,6 +55,78 @@ def _from_o3d(res: Any, stage: str, min_fitness: float, max_rmse_m: float) -> Re
                               fitness=fitness, inlier_rmse_m=rmse, n_correspondences=n_corr, stage=stage)
 
 
+def _check_acceptance(owner: str, min_fitness: float, max_rmse_m: float) -> None:
+    if not 0.0 <= min_fitness <= 1.0:
+        raise ValueError(f"{owner}.min_fitness: expected a value in [0, 1], got {min_fitness!r}")
+    if not max_rmse_m > 0:
+        raise ValueError(f"{owner}.max_rmse_m: expected a value > 0 m, got {max_rmse_m!r}")
+
+
+@dataclass(frozen=True)
+class RansacSettings:
+    """Tuning of :func:`register_fpfh_ransac`.
+
+    Attributes
+    ----------
+    max_iterations, confidence : RANSAC stopping criteria (>= 1; in (0, 1]).
+    edge_length_ratio : similarity threshold of the edge-length checker, in (0, 1).
+    mutual_filter : keep only mutual nearest neighbours in feature space.
+    min_fitness, max_rmse_m : acceptance thresholds for ``success`` (in [0, 1]; m, > 0).
+    seed : seed of Open3D's random generator (None: not reseeded). Open3D runs RANSAC on
+        several threads, so results can still vary slightly from run to run.
+    """
+
+    max_iterations: int = 100000
+    confidence: float = 0.999
+    edge_length_ratio: float = 0.9
+    mutual_filter: bool = False
+    min_fitness: float = 0.0
+    max_rmse_m: float = math.inf
+    seed: int | None = 0
+
+    def __post_init__(self) -> None:
+        if not self.max_iterations >= 1:
+            raise ValueError(f"RansacSettings.max_iterations: expected an integer >= 1, got {self.max_iterations!r}")
+        if not 0.0 < self.confidence <= 1.0:
+            raise ValueError(f"RansacSettings.confidence: expected a value in (0, 1], got {self.confidence!r}")
+        if not 0.0 < self.edge_length_ratio < 1.0:
+            raise ValueError(f"RansacSettings.edge_length_ratio: expected a value in (0, 1), got {self.edge_length_ratio!r}")
+        _check_acceptance("RansacSettings", self.min_fitness, self.max_rmse_m)
+
+
+ICP_METHODS = ("point_to_point", "point_to_plane")
+
+
+@dataclass(frozen=True)
+class IcpSettings:
+    """Tuning of :func:`refine_icp`.
+
+    Attributes
+    ----------
+    method : ``"point_to_point"`` or ``"point_to_plane"`` (needs the target's normals).
+    max_iterations, relative_fitness, relative_rmse : Open3D's convergence criteria (>= 1;
+        >= 0; >= 0).
+    min_fitness, max_rmse_m : acceptance thresholds for ``success`` (in [0, 1]; m, > 0).
+    """
+
+    method: str = "point_to_point"
+    max_iterations: int = 50
+    relative_fitness: float = 1e-6
+    relative_rmse: float = 1e-6
+    min_fitness: float = 0.0
+    max_rmse_m: float = math.inf
+
+    def __post_init__(self) -> None:
+        if self.method not in ICP_METHODS:
+            raise ValueError(f"IcpSettings.method: expected one of {list(ICP_METHODS)}, got {self.method!r}")
+        if not self.max_iterations >= 1:
+            raise ValueError(f"IcpSettings.max_iterations: expected an integer >= 1, got {self.max_iterations!r}")
+        for name in ("relative_fitness", "relative_rmse"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"IcpSettings.{name}: expected a value >= 0, got {getattr(self, name)!r}")
+        _check_acceptance("IcpSettings", self.min_fitness, self.max_rmse_m)
+
+
 def register_fpfh_ransac(
     source: np.ndarray,
     target: np.ndarray,
@@ -63,14 +135,7 @@ def register_fpfh_ransac(
     source_fpfh: np.ndarray,
     target_fpfh: np.ndarray,
     max_correspondence_m: float,
-    *,
-    max_iterations: int = 100000,
-    confidence: float = 0.999,
-    edge_length_ratio: float = 0.9,
-    mutual_filter: bool = False,
-    min_fitness: float = 0.0,
-    max_rmse_m: float = math.inf,
-    seed: int | None = 0,
+    settings: RansacSettings = RansacSettings(),
 ) -> RegistrationResult:
     """Global registration by RANSAC on FPFH correspondences, report sec. II.5.4 steps 1-5.
 
@@ -87,13 +152,11 @@ def register_fpfh_ransac(
     source_normals, target_normals : their unit normals (N, 3) / (M, 3).
     source_fpfh, target_fpfh : (N, 33) / (M, 33) features of :func:`compute_fpfh`.
     max_correspondence_m : inlier distance, m (typically 1.5 voxels).
-    max_iterations, confidence : RANSAC stopping criteria.
-    edge_length_ratio : similarity threshold of the edge-length checker, in (0, 1).
-    mutual_filter : keep only mutual nearest neighbours in feature space.
-    min_fitness, max_rmse_m : acceptance thresholds for ``success``.
-    seed : seed of Open3D's random generator (None: not reseeded). Open3D runs RANSAC on
-        several threads, so results can still vary slightly from run to run.
+    settings : RANSAC's stopping criteria, checkers, acceptance thresholds and seed.
     """
+    max_iterations, confidence = settings.max_iterations, settings.confidence
+    edge_length_ratio, mutual_filter, seed = settings.edge_length_ratio, settings.mutual_filter, settings.seed
+    min_fitness, max_rmse_m = settings.min_fitness, settings.max_rmse_m
     o3d = _o3d()
     reg = o3d.pipelines.registration
     src = _check_points("source", source, min_n=3)
@@ -121,22 +184,14 @@ def register_fpfh_ransac(
     return _from_o3d(res, "ransac", min_fitness, max_rmse_m)
 
 
-ICP_METHODS = ("point_to_point", "point_to_plane")
-
-
 def refine_icp(
     source: np.ndarray,
     target: np.ndarray,
     init_T: np.ndarray,
     max_correspondence_m: float,
+    settings: IcpSettings = IcpSettings(),
     *,
-    method: str = "point_to_point",
     target_normals: np.ndarray | None = None,
-    max_iterations: int = 50,
-    relative_fitness: float = 1e-6,
-    relative_rmse: float = 1e-6,
-    min_fitness: float = 0.0,
-    max_rmse_m: float = math.inf,
 ) -> RegistrationResult:
     """ICP refinement (Besl & McKay 1992), report sec. II.5.4, eq. 18 (Open3D ``registration_icp``).
 
@@ -151,11 +206,12 @@ def refine_icp(
     source, target : (N, 3) / (M, 3), m; the result maps source into target.
     init_T : (4, 4) initial ``T_target_source`` (e.g. from :func:`register_fpfh_ransac`).
     max_correspondence_m : correspondence distance, m.
-    method : ``"point_to_point"`` or ``"point_to_plane"``.
+    settings : the method, Open3D's convergence criteria and the acceptance thresholds.
     target_normals : (M, 3) unit normals of the target, for point-to-plane.
-    max_iterations, relative_fitness, relative_rmse : Open3D's convergence criteria.
-    min_fitness, max_rmse_m : acceptance thresholds for ``success``.
     """
+    method, max_iterations = settings.method, settings.max_iterations
+    relative_fitness, relative_rmse = settings.relative_fitness, settings.relative_rmse
+    min_fitness, max_rmse_m = settings.min_fitness, settings.max_rmse_m
     o3d = _o3d()
     reg = o3d.pipelines.registration
     src = _check_points("source", source, min_n=3)
@@ -163,8 +219,6 @@ def refine_icp(
     T0 = np.asarray(init_T, dtype=float)
     if T0.shape != (4, 4):
         raise ValueError(f"init_T: expected a (4, 4) transform, got shape {T0.shape}")
-    if method not in ICP_METHODS:
-        raise ValueError(f"method: expected one of {list(ICP_METHODS)}, got {method!r}")
     check_positive("max_correspondence_m", max_correspondence_m)
     if method == "point_to_plane":
         if target_normals is None:
