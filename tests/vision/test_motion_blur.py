@@ -28,10 +28,10 @@ from vismanip.vision.motion_blur import (
 
 CAM = kinect_thesis_camera()
 T = KINECT_EXPOSURE_S
+DISC, BACKDROP, SENSOR = SyntheticObject(), SyntheticBackground(), SyntheticSensor()  # the renderer's defaults
 
 
-def _frame(speed, psi, z, uv=(330.0, 250.0), vz=0.0, obj=SyntheticObject(), sensor=SyntheticSensor(),
-           background=SyntheticBackground(), rng=None):
+def _frame(speed, psi, z, uv=(330.0, 250.0), vz=0.0, obj=DISC, sensor=SENSOR, background=BACKDROP, rng=None):
     p = np.array([(uv[0] - CAM.cx) * z / CAM.fx, (uv[1] - CAM.cy) * z / CAM.fy, z])
     v = np.array([speed * math.cos(psi), speed * math.sin(psi), vz])
     fr = render_blurred_object(CAM, p, v, T, obj, background, sensor, rng=rng)

@@ -25,7 +25,12 @@ from rich.console import Console
 from rich.table import Table
 
 from ..camera.kinect import KINECT_EXPOSURE_S, kinect_thesis_camera
-from ..vision.blur_synthetic import STUDY_OBJECT, STUDY_SENSOR, BlurSweep, blur_error_study
+from ..vision.blur_synthetic import (
+    STUDY_OBJECT,
+    STUDY_SENSOR,
+    BlurSweep,
+    blur_error_study,
+)
 
 NAME = "blur-synthetic"
 HELP = "error statistics of the motion-blur velocity estimator on synthetic rendered streaks"

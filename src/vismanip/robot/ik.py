@@ -22,7 +22,7 @@ from ..types import as_vector
 from .kinematics import fk, jacobian
 from .spec import RobotSpec
 
-__all__ = ["IKResult", "IKTarget", "IKSettings", "solve_ik"]
+__all__ = ["IKResult", "IKSettings", "IKTarget", "solve_ik"]
 
 
 @dataclass(frozen=True)
