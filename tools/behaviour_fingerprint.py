@@ -75,6 +75,23 @@ def run(trials: int, seed: int, workers: int, only: list[str] | None) -> dict:
     return out
 
 
+# campaigns that differ from run to run of the same code: Open3D's RANSAC registration is
+# multi-threaded (the point-cloud toss path's cup pose changes in its last digits, and the
+# throw with it, by < 1e-5 m). Their success and reason are compared exactly, numbers to NUM_TOL.
+NONDETERMINISTIC = {"toss/toss-pointcloud"}
+NUM_TOL = 1e-5
+
+
+def _close(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= NUM_TOL
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_close(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_close(x, y) for x, y in zip(a, b))
+    return a == b
+
+
 def compare(a_path: str, b_path: str) -> int:
     a = json.load(open(a_path))["campaigns"]
     b = json.load(open(b_path))["campaigns"]
@@ -84,11 +101,14 @@ def compare(a_path: str, b_path: str) -> int:
             print(f"{key}: only in {'first' if key in a else 'second'} file")
             bad += 1
             continue
+        loose = key in NONDETERMINISTIC
         for i, (ta, tb) in enumerate(zip(a[key]["per_trial"], b[key]["per_trial"])):
-            if ta != tb:
+            if (not loose and ta != tb) or (loose and not _close(ta, tb)):
                 bad += 1
                 print(f"{key} trial {i}:\n  before {ta}\n  after  {tb}")
-    print(f"{len(set(a) & set(b))} campaigns compared, {bad} differences")
+    loose = sorted(NONDETERMINISTIC & set(a) & set(b))
+    print(f"{len(set(a) & set(b))} campaigns compared, {bad} differences"
+          + (f" ({', '.join(loose)}: numbers to {NUM_TOL:g}, see NONDETERMINISTIC)" if loose else ""))
     return 1 if bad else 0
 
 
