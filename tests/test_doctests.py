@@ -26,9 +26,9 @@ ALGORITHM_PACKAGES = (
     "vismanip.planning",
 )
 OPTIONS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
-# the examples that existed when this test was written, less a margin for refactors that
-# merge two examples into one; raise it when you add many
-MIN_EXAMPLES = 20
+# 247 examples when this floor was set, less a margin for refactors that merge or drop a few;
+# raise it when you add many
+MIN_EXAMPLES = 220
 
 
 def _module_names() -> list[str]:
