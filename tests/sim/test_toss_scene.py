@@ -9,7 +9,7 @@ import pytest
 
 from vismanip.bench.campaign import build_world
 from vismanip.bench.scenario import load_scenario
-from vismanip.bench.toss import options_of
+from vismanip.tasks.toss import options_of
 from vismanip.camera.calibration import calibrate_chessboard
 from vismanip.errors import ConfigError
 from vismanip.robot.dynamics import inverse_dynamics

@@ -107,7 +107,7 @@ def table7_std() -> tuple[float, float, float]:
 class InterceptOptions:
     """``[task_options]`` of an "intercept" scenario (see module doc).
 
-    cup : the thrown cup (:class:`~vismanip.sim.intercept_task.ThrownCupConfig`).
+    cup : the thrown cup (:class:`~vismanip.sim.thrown_cup.ThrownCupConfig`).
     reaction_s : the thesis' predefined interval t, s (0.1); also told to the skills.
     velocity_std_mps : (3,) standard deviation of each world velocity component, m/s
         (default: Table 7's RMS, about (2.6, 3.6, 2.6)).
