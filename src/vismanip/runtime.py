@@ -198,6 +198,10 @@ class ReportKey(StrEnum):
     T_CATCH_S = "t_catch_s"  # the planned catch time, s
     USE_RADIUS = "use_radius"  # whether the estimator used the apparent radius
     SERVO_ERROR_NORM = "servo_error_norm"  # |e_s| over the tracking phase
+    COMPUTE_PER_FRAME_MS_MEDIAN = "compute_per_frame_ms_median"  # the skill's own compute per frame
+    T_SERVO_S = "t_servo_s"  # catch-stereo: when the servo started
+    T_FREEZE_S = "t_freeze_s"  # catch-stereo: when the target was frozen
+    T_SWITCH_MODEL1_S = "t_switch_model1_s"  # catch-stereo: when each trajectory switched to model 1
     HISTORY = "history"  # catch-stereo: the image-plane history for its plots
     JACOBIAN = "jacobian"  # catch-stereo: the estimated Jacobian, to score against the truth
     # interception
@@ -209,6 +213,8 @@ class ReportKey(StrEnum):
     T_FIRST_DETECTION_S = "t_first_detection_s"
     T_DEADLINE_S = "t_deadline_s"
     # tossing
+    PERCEPTION = "perception"  # the perception path the toss used
+    PLANNER = "planner"  # and its planner
     PLAN = "plan"
     TRACKING = "tracking"
     CUP_ESTIMATE_WORLD = "cup_estimate_world"

@@ -14,6 +14,7 @@ from rich.table import Table
 
 from ..bench.campaign import CampaignResult, run_campaign
 from ..bench.scenario import Scenario
+from ..runtime import ReportKey
 
 __all__ = ["campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options"]
 
@@ -114,7 +115,7 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
     for k in ("physics_s", "render_s", "skill_s"):
         if k in tm:
             t.add_row(f"  of which {k[:-2]}", _fmt(tm[k], " s"))
-    cpf = [t["skill_report"].get("compute_per_frame_ms_median") for t in d["per_trial"] if t.get("skill_report")]
+    cpf = [t["skill_report"].get(ReportKey.COMPUTE_PER_FRAME_MS_MEDIAN) for t in d["per_trial"] if t.get("skill_report")]
     cpf = [c for c in cpf if c is not None]
     if cpf:
         t.add_row("skill compute per frame (CPU)", f"median {np.median(cpf):.2f} ms (median of the trials' medians)")

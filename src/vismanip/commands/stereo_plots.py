@@ -122,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
         summary["episodes"][skill] = {
             "success": ep.success, "reason": ep.reason, "catch_error_m": ep.metrics.get("catch_error_m"),
             "jacobian_error_after_excitation": ep.metrics.get("jacobian_error_after_excitation"),
-            "t_servo_s": rep.get("t_servo_s"), "t_freeze_s": rep.get("t_freeze_s"), "t_switch_model1_s": rep.get("t_switch_model1_s"),
+            "t_servo_s": rep.get(ReportKey.T_SERVO_S), "t_freeze_s": rep.get(ReportKey.T_FREEZE_S),
+            "t_switch_model1_s": rep.get(ReportKey.T_SWITCH_MODEL1_S),
         }
         if skill == "catch-stereo":
             case2 = (ep, task)

@@ -142,8 +142,8 @@ def run(args: argparse.Namespace) -> int:
         "entered": entered,
         "stayed_in": stayed,
         "landing_error_m_median": float(np.median(errs)) if errs else None,
-        "perception": rows[0]["skill_report"].get("perception") if rows else None,
-        "planner": rows[0]["skill_report"].get("planner") if rows else None,
+        "perception": rows[0]["skill_report"].get(ReportKey.PERCEPTION) if rows else None,
+        "planner": rows[0]["skill_report"].get(ReportKey.PLANNER) if rows else None,
         "control": args.control,
     }
     console.print(f"entered {entered}/{n}, stayed in {stayed}/{n}"

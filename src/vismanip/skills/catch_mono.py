@@ -379,7 +379,7 @@ class MonocularCatcher:
             "frame_compute_ms_median": float(np.median(st.frame_times_ms)) if st.frame_times_ms else None,
             # all the skill's compute (CPU time) between one frame's arrival and the next
             # (detection, estimation update, the control cycles, re-planning), per frame
-            "compute_per_frame_ms_median": float(np.median(cpf)) if cpf else None,
+            ReportKey.COMPUTE_PER_FRAME_MS_MEDIAN: float(np.median(cpf)) if cpf else None,
             "compute_per_frame_ms_p90": float(np.percentile(cpf, 90)) if cpf else None,
             ReportKey.PREDICTIONS: st.predictions,
             ReportKey.DETECTED: st.detected,

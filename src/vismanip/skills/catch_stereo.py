@@ -477,10 +477,10 @@ class _StereoCatcherBase:
             "pairs": st.pairs,
             "detections": dict(st.found),
             "t_first_ball_s": st.t_first_ball,
-            "t_servo_s": st.t_servo,
-            "t_freeze_s": st.t_freeze,
+            ReportKey.T_SERVO_S: st.t_servo,
+            ReportKey.T_FREEZE_S: st.t_freeze,
             "t_settle_s": st.t_settle,
-            "t_switch_model1_s": dict(st.t_switch),
+            ReportKey.T_SWITCH_MODEL1_S: dict(st.t_switch),
             "ball_frames": {s: self.traj[s].n_observations for s in ("L", "R")},
             "frame_compute_ms_median": float(np.median(st.frame_ms)) if st.frame_ms else None,
         }

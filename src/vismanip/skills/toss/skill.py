@@ -256,8 +256,10 @@ class TossSkill:
     # ------------------------------------------------------------------ report
     def report(self) -> dict[str, Any]:
         s = self.state
-        out: dict[str, Any] = {"perception": self.perception, "planner": self.planner, "control_mode": self.config.control_mode,
-                               "perception_attempts": s.attempts}
+        out: dict[str, Any] = {
+            ReportKey.PERCEPTION: self.perception, ReportKey.PLANNER: self.planner,
+            "control_mode": self.config.control_mode, "perception_attempts": s.attempts,
+        }
         est = s.estimate
         if est is not None:
             out["perception_details"] = est.details
