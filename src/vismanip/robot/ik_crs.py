@@ -217,18 +217,19 @@ def crs_ik_position(
     p = _check_point("crs_ik_position: p_world", p_world)
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(
-            q=np.full(spec.n, np.nan),
-            success=False,
-            reason="target on the waist axis",
-            wrist_m=p.copy(),
-            r_m=float("nan"),
-        )
+        return _on_waist_axis(spec, p)
     # Effective forearm elbow -> tool point in frame 3 axes: (a3 + d5 cos q4, d5 sin q4).
     ex, ey = A3 + D5 * math.cos(q4), D5 * math.sin(q4)
     L = math.hypot(ex, ey)
     delta = math.atan2(ey, ex)
     return _solve_planar(spec, p, theta1, L, delta, (float(q4), float(q5)), elbow, check_limits, tol_rad)
+
+
+def _on_waist_axis(spec: RobotSpec, p: np.ndarray) -> CrsIKResult:
+    """The failure of eq. 32: a target on the waist axis has no theta_1."""
+    return CrsIKResult(
+        q=np.full(spec.n, np.nan), success=False, reason="target on the waist axis", wrist_m=p.copy(), r_m=float("nan")
+    )
 
 
 def _wrap(angle: float) -> float:
@@ -268,13 +269,7 @@ def _pose_both_planes(
     half-plane theta_1 + pi is tried as well (the wrist of every in-range pose is in front)."""
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(
-            q=np.full(spec.n, np.nan),
-            success=False,
-            reason="target on the waist axis",
-            wrist_m=p.copy(),
-            r_m=float("nan"),
-        )
+        return _on_waist_axis(spec, p)
     first: CrsIKResult | None = None
     for th in (theta1, _wrap(theta1 + math.pi)):
         res = _pose_core(spec, p, th, a, elbow, False, tol_rad)
@@ -327,13 +322,7 @@ def crs_ik_pose(
     p = _check_point("crs_ik_pose: p_world", p_world)
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(
-            q=np.full(spec.n, np.nan),
-            success=False,
-            reason="target on the waist axis",
-            wrist_m=p.copy(),
-            r_m=float("nan"),
-        )
+        return _on_waist_axis(spec, p)
     e_r = np.array([math.cos(theta1), math.sin(theta1), 0.0])
     a = math.cos(pitch_rad) * e_r - math.sin(pitch_rad) * np.array([0.0, 0.0, 1.0])  # eq. 33
     return _pose_both_planes(spec, p, a, lambda q: float(roll_rad), elbow, check_limits, tol_rad)
@@ -372,13 +361,7 @@ def crs_ik_from_T(
     p = T[:3, 3]
     theta1 = _theta1(p)
     if theta1 is None:
-        return CrsIKResult(
-            q=np.full(spec.n, np.nan),
-            success=False,
-            reason="target on the waist axis",
-            wrist_m=p.copy(),
-            r_m=float("nan"),
-        )
+        return _on_waist_axis(spec, p)
     a = T[:3, 2]
     e_t = np.array([-math.sin(theta1), math.cos(theta1), 0.0])
     if abs(math.asin(max(-1.0, min(1.0, float(a @ e_t))))) > plane_tol_rad:

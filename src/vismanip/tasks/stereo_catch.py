@@ -188,16 +188,22 @@ def _markers_world(scenario: Scenario, q: np.ndarray, robot: RobotSpec, geo: Mar
     return R @ ph + T_wb[:3, 3], R @ Jh, R @ pw + T_wb[:3, 3], R @ Jw
 
 
-def true_features(scenario: Scenario, q: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """True u (6,) of eq. 1 at joint positions ``q`` (n,) rad, px, and the full pixels of
-    the markers ``{"head_L", "wrist_L", "head_R", "wrist_R"}`` (2,) each (projections of the
-    marker centres with the true cameras)."""
+def _true_cameras_and_markers(scenario: Scenario, q: np.ndarray):
+    """The true (T_world_cam, intrinsics) of the left and right cameras, and the markers'
+    world positions with their point Jacobians at ``q`` (:func:`_markers_world`)."""
     opts = options_of(scenario)
     robot = get_robot(scenario.robot.name)
     geo = marker_geometry(scenario, robot)
     cams = camera_truth(scenario)
-    (TL, cL), (TR, cR) = cams[opts.left_camera], cams[opts.right_camera]
-    ph, _, pw, _ = _markers_world(scenario, np.asarray(q, dtype=float), robot, geo)
+    markers = _markers_world(scenario, np.asarray(q, dtype=float), robot, geo)
+    return cams[opts.left_camera], cams[opts.right_camera], markers
+
+
+def true_features(scenario: Scenario, q: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """True u (6,) of eq. 1 at joint positions ``q`` (n,) rad, px, and the full pixels of
+    the markers ``{"head_L", "wrist_L", "head_R", "wrist_R"}`` (2,) each (projections of the
+    marker centres with the true cameras)."""
+    (TL, cL), (TR, cR), (ph, _, pw, _) = _true_cameras_and_markers(scenario, q)
     u = project_stereo_features(ph, pw, TL, cL, TR, cR)
 
     def proj(T, c, p):
@@ -209,12 +215,7 @@ def true_features(scenario: Scenario, q: np.ndarray) -> tuple[np.ndarray, dict[s
 
 def true_feature_jacobian(scenario: Scenario, q: np.ndarray) -> np.ndarray:
     """The true J = du/dtheta (6, n) px/rad at ``q`` (Case 1's Jacobian, eq. 3)."""
-    opts = options_of(scenario)
-    robot = get_robot(scenario.robot.name)
-    geo = marker_geometry(scenario, robot)
-    cams = camera_truth(scenario)
-    (TL, cL), (TR, cR) = cams[opts.left_camera], cams[opts.right_camera]
-    ph, Jh, pw, Jw = _markers_world(scenario, np.asarray(q, dtype=float), robot, geo)
+    (TL, cL), (TR, cR), (ph, Jh, pw, Jw) = _true_cameras_and_markers(scenario, q)
     return stereo_feature_jacobian(ph, Jh, pw, Jw, TL, cL, TR, cR)
 
 
