@@ -92,20 +92,37 @@ def _close(a, b) -> bool:
     return a == b
 
 
-def compare(a_path: str, b_path: str) -> int:
-    a = json.load(open(a_path))["campaigns"]
-    b = json.load(open(b_path))["campaigns"]
+def compare(a_path: str, b_path: str, summary_path: str | None = None) -> int:
+    fa, fb = json.load(open(a_path)), json.load(open(b_path))
+    a, b = fa["campaigns"], fb["campaigns"]
     bad = 0
+    rows = {}
     for key in sorted(set(a) | set(b)):
         if key not in a or key not in b:
             print(f"{key}: only in {'first' if key in a else 'second'} file")
             bad += 1
             continue
         loose = key in NONDETERMINISTIC
+        differ = exact = 0
         for i, (ta, tb) in enumerate(zip(a[key]["per_trial"], b[key]["per_trial"])):
+            exact += ta == tb
             if (not loose and ta != tb) or (loose and not _close(ta, tb)):
                 bad += 1
+                differ += 1
                 print(f"{key} trial {i}:\n  before {ta}\n  after  {tb}")
+        rows[key] = {
+            "successes_before": a[key]["successes"], "successes_after": b[key]["successes"],
+            "trials": len(a[key]["per_trial"]), "identical_bit_for_bit": exact, "differing": differ,
+            "compared": f"numbers to {NUM_TOL:g} (run-to-run nondeterministic)" if loose else "exactly",
+        }
+    if summary_path:
+        with open(summary_path, "w") as f:
+            json.dump({
+                "command": f"python tools/behaviour_fingerprint.py --compare {a_path} {b_path}",
+                "before": {k: fa.get(k) for k in ("commit", "trials", "seed")},
+                "after": {k: fb.get(k) for k in ("commit", "trials", "seed")},
+                "differences": bad, "campaigns": rows,
+            }, f, indent=1)
     loose = sorted(NONDETERMINISTIC & set(a) & set(b))
     print(f"{len(set(a) & set(b))} campaigns compared, {bad} differences"
           + (f" ({', '.join(loose)}: numbers to {NUM_TOL:g}, see NONDETERMINISTIC)" if loose else ""))
@@ -120,9 +137,10 @@ def main() -> int:
     p.add_argument("--only", nargs="*", help="scenario names to run (default: all)")
     p.add_argument("--json", help="write the fingerprint here")
     p.add_argument("--compare", nargs=2, metavar=("BEFORE", "AFTER"), help="compare two fingerprint files")
+    p.add_argument("--summary", help="with --compare: write a per-campaign summary (JSON) here")
     a = p.parse_args()
     if a.compare:
-        return compare(*a.compare)
+        return compare(*a.compare, summary_path=a.summary)
     out = run(a.trials, a.seed, a.workers, a.only)
     if a.json:
         with open(a.json, "w") as f:
