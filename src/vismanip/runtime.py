@@ -193,7 +193,7 @@ class ReportKey(StrEnum):
 
     FAILURE_REASON = "failure_reason"  # why the skill gave up (a physical miss then carries it)
     # catching
-    PREDICTIONS = "predictions"  # catch-point predictions against time (catch_analysis)
+    PREDICTIONS = "predictions"  # catch-point predictions against time (tasks/catch_prediction.py)
     DETECTED = "detected"  # the detections the predictions used
     T_CATCH_S = "t_catch_s"  # the planned catch time, s
     USE_RADIUS = "use_radius"  # whether the estimator used the apparent radius

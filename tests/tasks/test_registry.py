@@ -83,7 +83,20 @@ def test_a_new_kind_runs_a_campaign(hold_still_registered):
     res = run_campaign(scenario, "hold", trials=2, seed=0).as_dict()
     assert res["successes"] == 2 and res["reasons"] == {"held still": 2}
     assert res["error_metric"] == "tool_drift_m" and res["error_label"] == "tool drift"
-    assert all(t["outcome"] == "held still" and t["error_m"] < 0.005 for t in res["per_trial"])
+    assert all(t["outcome"] == "STILL" and t["error_m"] < 0.005 for t in res["per_trial"])
+
+
+def test_a_kind_registered_at_run_time_reaches_the_worker_processes():
+    register_task_kind("catch-copy", "vismanip.tasks.catch:CatchKind")
+    try:
+        scenario = dataclasses.replace(load_scenario("standard"), task="catch-copy")
+        two = run_campaign(scenario, "oracle", trials=2, seed=3, workers=2)
+        one = run_campaign(load_scenario("standard"), "oracle", trials=2, seed=3)
+        assert [t.reason for t in two.per_trial] == [t.reason for t in one.per_trial]
+        assert [t.error_m for t in two.per_trial] == [t.error_m for t in one.per_trial]
+    finally:
+        tasks._registered.pop("catch-copy", None)
+        tasks._instances.pop("catch-copy", None)
 
 
 def test_the_outcome_says_how_far_it_moved():

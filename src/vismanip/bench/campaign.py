@@ -23,7 +23,7 @@ from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
 from ..skills import make_skill
-from ..tasks import get_task_kind
+from ..tasks import get_task_kind, register_task_kind, registered_task_kinds
 from .metrics import median_or_none, wilson_interval
 from .scenario import Scenario, load_scenario, task_kind
 
@@ -167,6 +167,11 @@ def run_recorded_trial(
 _WORKER_WORLDS: dict[str, World] = {}
 
 
+def _register_kinds(kinds: dict) -> None:
+    for name, kind in kinds.items():
+        register_task_kind(name, kind)
+
+
 def _worker(scenario: Scenario, skill_name: str, indices: list[int], seed: int, skill_options=None) -> list[TrialResult]:
     key = repr(scenario)
     if key not in _WORKER_WORLDS:
@@ -292,7 +297,10 @@ def run_campaign(
         chunk = max(1, min(5, math.ceil(trials / (4 * workers))))
         batches = [list(range(i, min(i + chunk, trials))) for i in range(0, trials, chunk)]
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        # worker processes start afresh: task kinds registered in this process go with them
+        with ProcessPoolExecutor(
+            max_workers=workers, mp_context=ctx, initializer=_register_kinds, initargs=(registered_task_kinds(),)
+        ) as pool:
             futures = [pool.submit(_worker, scenario, skill_name, b, seed, skill_options) for b in batches]
             for fut in as_completed(futures):
                 results.extend(fut.result())

@@ -5,9 +5,11 @@ Example::
     vismanip bench standard --skill oracle --trials 100 --seed 0 --workers 2 --json oracle.json
 
 runs the episodes in parallel processes with a progress bar, prints a summary table and writes
-JSON with scenario, skill, trials, seed, successes, success_rate, ci95 (Wilson), wall_s,
-per_trial (index, seed, success, reason, catch_error_m, clipped_commands, ...) and timing
-medians. The same seed gives the same numbers whatever the worker count.
+JSON with scenario, skill, task, trials, seed, successes, success_rate, ci95 (Wilson), wall_s,
+reasons, the task kind's headline distance (error_metric, error_label, error_m_median: the
+catch error, the miss distance, the landing error), per_trial (index, seed, success, reason,
+outcome, error_m, clipped_commands, skill_report, task, metrics) and timing medians. The same
+seed gives the same numbers whatever the worker count.
 """
 
 from __future__ import annotations

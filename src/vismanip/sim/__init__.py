@@ -1,4 +1,4 @@
-"""The simulated lab: the only package that imports MuJoCo.
+"""The simulated lab (with :mod:`vismanip.tasks`, the only packages that import MuJoCo).
 
 Rendering is headless: ``MUJOCO_GL`` defaults to ``egl`` (CPU rendering through Mesa where no
 GPU is present) unless the user set it.

@@ -271,7 +271,7 @@ class _EpisodeLoop:
         return EpisodeResult(
             success=out.success,
             reason=out.reason,
-            outcome=str(out.kind),
+            outcome=out.kind.name,
             clipped_commands=world.filter.counts.periods_clipped,
             control_cycles=self.cycles,
             clip_counts=world.filter.counts.as_dict(),

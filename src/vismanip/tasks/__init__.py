@@ -17,12 +17,13 @@ from __future__ import annotations
 import importlib
 from importlib.metadata import entry_points
 
+from .. import sim as _sim  # noqa: F401  (sets MUJOCO_GL before a task kind imports MuJoCo)
 from ..errors import ConfigError
 from .base import OutcomeKind, TaskKind, TaskOutcome
 
 __all__ = [
     "TASK_KINDS", "ENTRY_POINT_GROUP", "TaskKind", "TaskOutcome", "OutcomeKind",
-    "get_task_kind", "task_kind_names", "register_task_kind",
+    "get_task_kind", "task_kind_names", "register_task_kind", "registered_task_kinds",
 ]
 
 #: the shipped task kinds: name -> "module:Class"
@@ -57,6 +58,13 @@ def register_task_kind(name: str, kind: str | type[TaskKind]) -> None:
         raise ValueError(f"register_task_kind: expected a non-empty name, got {name!r}")
     _registered[name] = kind
     _instances.pop(name, None)
+
+
+def registered_task_kinds() -> dict[str, str | type[TaskKind]]:
+    """The kinds :func:`register_task_kind` added in this process (a campaign's worker processes
+    register them again; a class must be importable by its module there, a ``"module:Class"``
+    string always is)."""
+    return dict(_registered)
 
 
 def get_task_kind(name: str) -> TaskKind:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import unique
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -37,6 +38,7 @@ __all__ = [
 ]
 
 
+@unique
 class CatchOutcome(OutcomeKind):
     """What happened to the ball (:meth:`CatchTask.outcome`)."""
 
@@ -270,5 +272,5 @@ class CatchKind(TaskKind):
         from .catch_prediction import summarise_predictions
 
         if not any("prediction" in m for m in per_trial_metrics):
-            return None
+            return {"prediction": None}
         return {"prediction": summarise_predictions(per_trial_metrics)}

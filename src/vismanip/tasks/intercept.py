@@ -45,13 +45,21 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from enum import unique
 from typing import TYPE_CHECKING, Any, Literal
 
 import mujoco
 import numpy as np
 
-from ..config import check_interval, check_nonnegative, check_positive, check_range, check_vector, from_dict
 from ..camera.pinhole import PinholeCamera
+from ..config import (
+    check_interval,
+    check_nonnegative,
+    check_positive,
+    check_range,
+    check_vector,
+    from_dict,
+)
 from ..errors import ConfigError
 from ..planning.interception import time_to_reach
 from ..robot.kinematics import fk, link_capsules
@@ -60,7 +68,14 @@ from ..robot.models.crs_catalyst5 import WorkingVolume, crs_working_volume
 from ..runtime import ReportKey
 from ..sim.camera import capture_schedule, intrinsics_of
 from ..sim.scene import PADDLE_RADIUS_M, PADDLE_THICKNESS_M, camera_mount_T
-from ..sim.thrown_cup import CUP_BODY, CUP_GEOM, ThrownCupConfig, backdrop_hook, cup_hook, volume_hook
+from ..sim.thrown_cup import (
+    CUP_BODY,
+    CUP_GEOM,
+    ThrownCupConfig,
+    backdrop_hook,
+    cup_hook,
+    volume_hook,
+)
 from ..sim.world import World
 from ..spatial import inv_T
 from ..vision.self_filter import distance_to_capsules
@@ -235,6 +250,71 @@ def _observer_hook(eye, target):
         cam.fovy = 45.0
 
     return hook
+
+
+# ---------------------------------------------------------------------------- what a trial is
+@dataclass(frozen=True)
+class CupThrow:
+    """One throw of the cup: its state at launch (t = 0) and what the generator aimed at.
+
+    launch_position_m, launch_velocity_mps : world frame, m and m/s.
+    launch_time_s : when the cup is thrown (before it, it is parked out of sight: the system is
+        armed and sees the empty scene, Ch. IV); the other times are counted from t = 0.
+    launch_quat_wxyz : orientation of the cup at launch.
+    launch_omega_radps : angular velocity, rad/s (world frame).
+    t_entry_s : when the cup becomes detectable by the camera (in the image, in depth range).
+    t_target_s : the time the generator used for its check that the cup is inside the
+        working volume one reaction interval after the first frame (:func:`sample_cup_throw`).
+    velocity_at_entry_mps : the cup's velocity at ``t_entry_s`` (the Table 7 quantity).
+    feasible : whether the cup is inside the working volume one reaction interval after its
+        first frame whatever the camera clock's phase (the thesis' condition for an
+        interception to be possible; None: not checked).
+    reachable : whether, besides, the arm (from rest at its start posture) can be at the cup's
+        position by then (the rest of the thesis' condition; None: not checked).
+    clear_of_resting_arm : whether the cup's flight keeps clear of the arm at its start posture
+        (an arm that does not move would not touch it; None: not checked).
+    table7_row : the row of the thesis' Table 7 whose velocity the throw has (0-based), or -1.
+    """
+
+    launch_position_m: tuple[float, float, float]
+    launch_velocity_mps: tuple[float, float, float]
+    launch_quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
+    launch_omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    launch_time_s: float = 0.0
+    t_entry_s: float = float("nan")
+    t_target_s: float = float("nan")
+    velocity_at_entry_mps: tuple[float, float, float] = (float("nan"),) * 3
+    feasible: bool | None = None
+    reachable: bool | None = None
+    clear_of_resting_arm: bool | None = None
+    table7_row: int = -1
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "launch_position_m": list(self.launch_position_m),
+            "launch_velocity_mps": list(self.launch_velocity_mps),
+            "launch_quat_wxyz": list(self.launch_quat_wxyz),
+            "launch_omega_radps": list(self.launch_omega_radps),
+            "launch_time_s": self.launch_time_s,
+            "t_entry_s": self.t_entry_s,
+            "t_target_s": self.t_target_s,
+            "velocity_at_entry_mps": list(self.velocity_at_entry_mps),
+            "feasible": self.feasible,
+            "reachable": self.reachable,
+            "clear_of_resting_arm": self.clear_of_resting_arm,
+            "table7_row": self.table7_row,
+        }
+
+
+@unique
+class InterceptOutcome(OutcomeKind):
+    """What happened to the thrown cup (:meth:`InterceptTask.outcome`)."""
+
+    INTERCEPTED = "intercepted"
+    NEVER_ENTERED = "never entered the working volume"
+    HIT_OUTSIDE = "hit outside the working volume"
+    MISSED = "missed"
+    SKILL_GAVE_UP = "the skill gave up"  # a miss with the skill's own reason: not detected, unreachable, ...
 
 
 # ---------------------------------------------------------------------------- throws
@@ -698,59 +778,6 @@ def sample_cup_throw(scenario, rng: np.random.Generator, options: InterceptOptio
 
 
 # ---------------------------------------------------------------------------- the episode
-@dataclass(frozen=True)
-class CupThrow:
-    """One throw of the cup: its state at launch (t = 0) and what the generator aimed at.
-
-    launch_position_m, launch_velocity_mps : world frame, m and m/s.
-    launch_time_s : when the cup is thrown (before it, it is parked out of sight: the system is
-        armed and sees the empty scene, Ch. IV); the other times are counted from t = 0.
-    launch_quat_wxyz : orientation of the cup at launch.
-    launch_omega_radps : angular velocity, rad/s (world frame).
-    t_entry_s : when the cup becomes detectable by the camera (in the image, in depth range).
-    t_target_s : the time the generator used for its check that the cup is inside the
-        working volume one reaction interval after the first frame (:func:`sample_cup_throw`).
-    velocity_at_entry_mps : the cup's velocity at ``t_entry_s`` (the Table 7 quantity).
-    feasible : whether the cup is inside the working volume one reaction interval after its
-        first frame whatever the camera clock's phase (the thesis' condition for an
-        interception to be possible; None: not checked).
-    reachable : whether, besides, the arm (from rest at its start posture) can be at the cup's
-        position by then (the rest of the thesis' condition; None: not checked).
-    clear_of_resting_arm : whether the cup's flight keeps clear of the arm at its start posture
-        (an arm that does not move would not touch it; None: not checked).
-    table7_row : the row of the thesis' Table 7 whose velocity the throw has (0-based), or -1.
-    """
-
-    launch_position_m: tuple[float, float, float]
-    launch_velocity_mps: tuple[float, float, float]
-    launch_quat_wxyz: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0)
-    launch_omega_radps: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    launch_time_s: float = 0.0
-    t_entry_s: float = float("nan")
-    t_target_s: float = float("nan")
-    velocity_at_entry_mps: tuple[float, float, float] = (float("nan"),) * 3
-    feasible: bool | None = None
-    reachable: bool | None = None
-    clear_of_resting_arm: bool | None = None
-    table7_row: int = -1
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "launch_position_m": list(self.launch_position_m),
-            "launch_velocity_mps": list(self.launch_velocity_mps),
-            "launch_quat_wxyz": list(self.launch_quat_wxyz),
-            "launch_omega_radps": list(self.launch_omega_radps),
-            "launch_time_s": self.launch_time_s,
-            "t_entry_s": self.t_entry_s,
-            "t_target_s": self.t_target_s,
-            "velocity_at_entry_mps": list(self.velocity_at_entry_mps),
-            "feasible": self.feasible,
-            "reachable": self.reachable,
-            "clear_of_resting_arm": self.clear_of_resting_arm,
-            "table7_row": self.table7_row,
-        }
-
-
 class InterceptTask:
     """Throw the cup; success when the paddle touches it inside the working volume.
 
@@ -1021,24 +1048,13 @@ class InterceptTask:
         }
 
 
-TaskOutcomeLike = Any
-
-class InterceptOutcome(OutcomeKind):
-    """What happened to the thrown cup (:meth:`InterceptTask.outcome`)."""
-
-    INTERCEPTED = "intercepted"
-    NEVER_ENTERED = "never entered the working volume"
-    HIT_OUTSIDE = "hit outside the working volume"
-    MISSED = "missed"
-    SKILL_GAVE_UP = "the skill gave up"  # a miss with the skill's own reason: not detected, unreachable, ...
-
-
 class InterceptKind(TaskKind):
     """Task kind ``intercept`` (see module doc); ``[task_options]`` is :class:`InterceptOptions`."""
 
     name = "intercept"
     description = "a thrown cup intercepted by the CRS arm seen by one RGB-D camera (papers/004)"
     options_type = InterceptOptions
+    error_metric = "miss_distance_m"
     error_label = "miss distance"
 
     def options(self, scenario: Scenario) -> InterceptOptions:

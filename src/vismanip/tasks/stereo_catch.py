@@ -37,15 +37,25 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..camera.pinhole import PinholeCamera
-from ..config import check_nonnegative, check_positive, check_range, check_vector, from_dict
+from ..config import (
+    check_nonnegative,
+    check_positive,
+    check_range,
+    check_vector,
+    from_dict,
+)
 from ..errors import ConfigError
-from ..features.stereo_points import link_point_jacobian, project_stereo_features, stereo_feature_jacobian
+from ..features.stereo_points import (
+    link_point_jacobian,
+    project_stereo_features,
+    stereo_feature_jacobian,
+)
 from ..robot.models import get_robot
 from ..robot.spec import RobotSpec
+from ..runtime import ReportKey
 from ..sim.camera import intrinsics_of
 from ..sim.markers import marker_sphere_hook
 from ..sim.scene import camera_mount_T, cup_tool_info
-from ..runtime import ReportKey
 from ..sim.world import World
 from ..spatial import make_T, rotz
 from .base import TaskKind, TaskOutcome

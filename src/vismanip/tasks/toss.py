@@ -33,23 +33,37 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import unique
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from ..config import check_choice, check_interval, check_nonnegative, check_positive, check_vector, from_dict
+from ..config import (
+    check_choice,
+    check_interval,
+    check_nonnegative,
+    check_positive,
+    check_vector,
+    from_dict,
+)
 from ..errors import ConfigError
 from ..robot.models import get_robot
 from ..robot.planar import PlanarArm
-from ..sim.gripper import GripperConfig, gripper_hook
-from ..sim.toss_scene import MarkerConfig, TossCupConfig, base_marker_hook, cup_hook
 from ..runtime import ReportKey
-from ..sim.gripper import finger_geom_names, grasp_ball
-from ..sim.toss_scene import T_world_cup, cup_geom_ids, set_cup_pose
+from ..sim.gripper import GripperConfig, finger_geom_names, grasp_ball, gripper_hook
+from ..sim.toss_scene import (
+    MarkerConfig,
+    T_world_cup,
+    TossCupConfig,
+    base_marker_hook,
+    cup_geom_ids,
+    cup_hook,
+    set_cup_pose,
+)
 from ..sim.world import World
-from .base import OutcomeKind, TaskKind, TaskOutcome
 from ..spatial import make_T, rotz
+from .base import OutcomeKind, TaskKind, TaskOutcome
 
 __all__ = [
     "TossOptions", "options_of", "make_toss_task", "sample_cup_xy", "workspace_box", "cup_yaw_facing",
@@ -205,6 +219,21 @@ def workspace_box(scenario, opts: TossOptions | None = None) -> tuple[np.ndarray
     lo = np.array([pts[:, 0].min() - m, pts[:, 1].min() - m, z0 - 0.03])
     hi = np.array([pts[:, 0].max() + m, pts[:, 1].max() + m, z0 + opts.cup.height_m + 0.04])
     return lo, hi
+
+
+@unique
+class TossOutcome(OutcomeKind):
+    """What happened to the tossed ball (:meth:`TossTask.outcome`)."""
+
+    IN_CUP = "in the cup"
+    BOUNCED_OUT = "entered, bounced out"
+    SKILL_GAVE_UP = "the skill gave up"  # the skill's own reason (no cup found, ...)
+    NO_DESCENT = "never came down through the rim plane"
+    HIT_RIM = "hit the rim"
+    TOUCHED_FIRST = "touched the {detail} first"
+    WIDE = "wide"
+    SHORT = "short"
+    LONG = "long"
 
 
 @dataclass(frozen=True)
@@ -469,26 +498,13 @@ class TossTask:
         return self.episode.as_dict()
 
 
-class TossOutcome(OutcomeKind):
-    """What happened to the tossed ball (:meth:`TossTask.outcome`)."""
-
-    IN_CUP = "in the cup"
-    BOUNCED_OUT = "entered, bounced out"
-    SKILL_GAVE_UP = "the skill gave up"  # the skill's own reason (no cup found, ...)
-    NO_DESCENT = "never came down through the rim plane"
-    HIT_RIM = "hit the rim"
-    TOUCHED_FIRST = "touched the {detail} first"
-    WIDE = "wide"
-    SHORT = "short"
-    LONG = "long"
-
-
 class TossKind(TaskKind):
     """Task kind ``toss`` (see module doc); ``[task_options]`` is :class:`TossOptions`."""
 
     name = "toss"
     description = "the OpenManipulator-X tosses a ping-pong ball into a cup found by vision (papers/003)"
     options_type = TossOptions
+    error_metric = "landing_error_m"
     error_label = "landing error"
 
     def options(self, scenario) -> TossOptions:
