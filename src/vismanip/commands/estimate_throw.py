@@ -78,7 +78,7 @@ def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def _vec(a: np.ndarray) -> list[float | None]:
+def _json_list(a: np.ndarray) -> list[float | None]:
     return [_num(float(v)) for v in np.asarray(a, dtype=float).ravel()]
 
 
@@ -87,15 +87,15 @@ def _model_dict(est: BallisticEstimate, fitted_k: bool, times: list[float], rms_
     predicted = []
     for t in times:
         pr = est.predict_at(t)
-        predicted.append({"t_s": t, "p": _vec(pr.p), "std_m": _num(pr.std_m) if pr.success else None})
+        predicted.append({"t_s": t, "p": _json_list(pr.p), "std_m": _num(pr.std_m) if pr.success else None})
     return {
         "success": est.success,
         "reason": est.reason,
         "t0_s": est.t0_s,
-        "p0": _vec(est.p0),
-        "v0": _vec(est.v0),
-        "p0_std": _vec(std[:3]),
-        "v0_std": _vec(std[3:6]),
+        "p0": _json_list(est.p0),
+        "v0": _json_list(est.v0),
+        "p0_std": _json_list(std[:3]),
+        "v0_std": _json_list(std[3:6]),
         "drag_k": _num(est.drag_k),
         "drag_k_fitted": fitted_k,
         "drag_k_std": _num(float(std[6])) if fitted_k else None,
