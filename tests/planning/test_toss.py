@@ -273,3 +273,14 @@ def test_config_validation():
         TossConfig(starts=())
     with pytest.raises(ValueError, match="target must be"):
         optimize_release(PlanarArm(lengths=(0.1, 0.1, 0.1)), np.zeros(3), v_max=1.0)
+
+
+def test_shoot_speed_says_when_the_cup_is_too_near_instead_of_raising():
+    """A cup nearer than the slowest release along the direction lands: a reason, not brentq's
+    'f(a) and f(b) must have different signs'."""
+    from vismanip.estimation.ballistics import BallisticModel
+    from vismanip.planning.toss_flight import shoot_speed
+
+    model = BallisticModel(0.12, (0.0, 0.0, -9.81))
+    s, reason = shoot_speed(model, np.array([0.0, 0.0, 0.3]), np.array([1.0, 0.0, 0.0]), np.array([0.01, 0.0, 0.0]), 3.0, 8.0)
+    assert math.isnan(s) and reason.startswith("cup too near along this direction")

@@ -209,6 +209,9 @@ def shoot_speed(
         m_hi = miss(hi)
     if miss(lo) > 0:
         lo = 0.05 * s_guess
+        m_lo = miss(lo)
+        if m_lo > 0:  # no bracket: brentq would raise
+            return math.nan, f"cup too near along this direction: even {lo:.2f} m/s lands {m_lo * 1000:.0f} mm beyond it"
     s = scipy.optimize.brentq(miss, lo, hi, xtol=1e-6)
     return float(s), ""
 
