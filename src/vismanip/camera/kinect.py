@@ -76,7 +76,9 @@ def kinect_thesis_camera(with_distortion: bool = False) -> PinholeCamera:
     (0.0481, -0.17419)
     """
     dist = KINECT_THESIS_DIST if with_distortion else (0.0, 0.0, 0.0, 0.0, 0.0)
-    return PinholeCamera(640, 480, KINECT_THESIS_FX, KINECT_THESIS_FY, KINECT_THESIS_CX, KINECT_THESIS_CY, dist)
+    return PinholeCamera(
+        width=640, height=480, fx=KINECT_THESIS_FX, fy=KINECT_THESIS_FY, cx=KINECT_THESIS_CX, cy=KINECT_THESIS_CY, dist=dist
+    )
 
 
 def kinect_depth_sigma_m(z_m: np.ndarray | float) -> np.ndarray | float:

@@ -259,6 +259,6 @@ class PinholeCamera:
         """
         w, h = round(self.width * factor), round(self.height * factor)
         return PinholeCamera(
-            w, h, self.fx * factor, self.fy * factor,
-            (self.cx + 0.5) * factor - 0.5, (self.cy + 0.5) * factor - 0.5, self.dist,
+            width=w, height=h, fx=self.fx * factor, fy=self.fy * factor,
+            cx=(self.cx + 0.5) * factor - 0.5, cy=(self.cy + 0.5) * factor - 0.5, dist=self.dist,
         )

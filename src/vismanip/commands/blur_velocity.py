@@ -81,7 +81,7 @@ def _camera(args: argparse.Namespace, width: int, height: int) -> PinholeCamera:
     fy = args.fy if args.fy is not None else args.fx
     cx = args.cx if args.cx is not None else (width - 1) / 2.0
     cy = args.cy if args.cy is not None else (height - 1) / 2.0
-    return PinholeCamera(width, height, args.fx, fy, cx, cy)
+    return PinholeCamera(width=width, height=height, fx=args.fx, fy=fy, cx=cx, cy=cy)
 
 
 def _read(path: str, flags: int):

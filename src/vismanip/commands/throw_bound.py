@@ -146,7 +146,7 @@ def _case_results(cfg: MonocularThrowConfig, radius: bool, args: argparse.Namesp
     th = simulate_monocular_throw(cfg)
     sig_r = float(args.sigma_radius_px) if radius else None
     noise = PixelNoise(float(args.sigma_px), th.ball_radius_m if radius else None, sig_r)
-    bound = catch_point_crb(BallFlight(th.p0, th.v0, 0.0, th.model), CameraPath(th.t_s, th.T_world_cam, th.camera), noise,
+    bound = catch_point_crb(BallFlight(p0=th.p0, v0=th.v0, t0_s=0.0, model=th.model), CameraPath(th.t_s, th.T_world_cam, th.camera), noise,
                             th.t_arrival_s)
     res: dict = {"crb_m": {f"{c:g}": bound.bound_before_arrival(c) for c in CUTOFFS_S}}
     if args.trials:

@@ -37,7 +37,7 @@ def intrinsics_of(cfg: CameraConfig) -> PinholeCamera:
         fy = cfg.fy if cfg.fy > 0 else cfg.fx
         cx = cfg.cx if cfg.cx > 0 else (cfg.width - 1) / 2.0
         cy = cfg.cy if cfg.cy > 0 else (cfg.height - 1) / 2.0
-        return PinholeCamera(cfg.width, cfg.height, cfg.fx, fy, cx, cy)
+        return PinholeCamera(width=cfg.width, height=cfg.height, fx=cfg.fx, fy=fy, cx=cx, cy=cy)
     return PinholeCamera.from_fovy(cfg.width, cfg.height, cfg.fovy_deg)
 
 

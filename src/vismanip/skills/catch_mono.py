@@ -353,7 +353,7 @@ class MonocularCatcher:
 
         ot = self.motion.otg
         plan = replan_catch(
-            self.arm, JointReference(t, ot.q, ot.qd, ot.qdd), PredictedPath(path_base, c.horizon_s), self.planner, st.plan,
+            self.arm, JointReference(t_s=t, q=ot.q, qd=ot.qd, qdd=ot.qdd), PredictedPath(path_base, c.horizon_s), self.planner, st.plan,
             ReplanSearch(local_window_s=c.local_window_s),
         )
         record: dict[str, Any] = {

@@ -102,7 +102,7 @@ class OracleCatcher:
         v = R @ v_w
         o = self.motion.otg
         ball = PredictedPath(lambda times: self.model.propagate(p, v, times, t0_s=t), self.config.horizon_s)
-        plan = replan_catch(self.arm, JointReference(t, o.q, o.qd, o.qdd), ball, self.config.planner, st.plan)
+        plan = replan_catch(self.arm, JointReference(t_s=t, q=o.q, qd=o.qd, qdd=o.qdd), ball, self.config.planner, st.plan)
         st.plans_made += 1
         if plan.success:
             st.plan = plan

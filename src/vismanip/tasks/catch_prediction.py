@@ -107,7 +107,7 @@ def analyse_catch_episode(
     p_arr = p_true(float(t_arr))
     use_r = use_radius and math.isfinite(sigma_r) and sigma_r > 0
     bound = catch_point_crb(
-        BallFlight(p0, v0, 0.0, model_true), CameraPath(det[:, 0], T_det, camera),
+        BallFlight(p0=p0, v0=v0, t0_s=0.0, model=model_true), CameraPath(det[:, 0], T_det, camera),
         PixelNoise(sigma_px, ball_radius_m if use_r else None, sigma_r if use_r else None), float(t_arr),
     )
     for dt in LEAD_TIMES_S:

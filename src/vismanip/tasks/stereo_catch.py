@@ -350,7 +350,9 @@ class StereoCatchKind(TaskKind):
         rough = {}
         for name, (_, K) in cams.items():
             s = opts.rough_focal_scale
-            rough[name] = PinholeCamera(K.width, K.height, K.fx * s, K.fy * s, (K.width - 1) / 2.0, (K.height - 1) / 2.0)
+            rough[name] = PinholeCamera(
+                width=K.width, height=K.height, fx=K.fx * s, fy=K.fy * s, cx=(K.width - 1) / 2.0, cy=(K.height - 1) / 2.0
+            )
         return {
             "stereo_cameras": {"left": opts.left_camera, "right": opts.right_camera},
             "colors_rgba": {"ball": tuple(scenario.ball.rgba), "head": tuple(opts.head_rgba), "wrist": tuple(opts.wrist_rgba)},
