@@ -50,7 +50,7 @@ def test_only_sim_imports_mujoco():
 
 
 # what each layer may import of the package's other layers (DESIGN.md, "The layers")
-ALGORITHM_LAYERS = {"camera", "vision", "features", "servo", "estimation", "robot", "planning"}
+ALGORITHM_LAYERS = set(ALGORITHMS) - {"runtime", "spatial", "config"}
 CORE = {"spatial", "types", "errors", "config", "runtime"}
 MAY_IMPORT = {
     "sim": CORE | ALGORITHM_LAYERS | {"sim"},
@@ -88,7 +88,7 @@ def _imported_layers(path, root) -> set[str]:
         for n in names:
             parts = n.split(".")
             if parts[0] == "vismanip" and len(parts) > 1:
-                out.add(parts[1].removesuffix(".py"))
+                out.add(parts[1])
     return out
 
 

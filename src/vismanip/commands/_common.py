@@ -49,8 +49,8 @@ def write_json(path: str | Path, data: Any) -> Path:
 
 def args_for_json(args: Any) -> dict[str, Any]:
     """A command's parsed arguments as a dict for its JSON output, without the function that
-    ``vismanip`` stores in them (``_run``; ``func`` where a caller uses that name)."""
-    return {k: v for k, v in vars(args).items() if k not in ("func", "_run")}
+    ``vismanip`` stores in them (``_run``)."""
+    return {k: v for k, v in vars(args).items() if k != "_run"}
 
 
 def parse_options(items: list[str] | None) -> dict[str, Any]:

@@ -149,14 +149,6 @@ OBSERVER_RATE_HZ = 240.0  # the outside view of the recorded episode (it lasts a
 VIDEO_FPS = 30.0  # so the video plays 8x slower than real time
 
 
-def _recorded_trial(scenario, skill_name: str, index: int, seed: int, world, observer_rate_hz: float):
-    """Trial ``index`` of the campaign, as :func:`vismanip.bench.campaign.run_trial` runs it
-    (the same throw and randomness), recorded with the outside view at ``observer_rate_hz``."""
-    from ..bench.campaign import run_trial
-
-    return run_trial(scenario, skill_name, index, seed, world, record=True, observer_rate_hz=observer_rate_hz)
-
-
 def _check_args(args: argparse.Namespace, scenario) -> bool:
     """True when the scenario and the arguments are usable; otherwise prints why and returns False."""
     if scenario.task != "intercept":
@@ -194,7 +186,7 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
     """Record trial ``--video-trial`` of ``intercept-blur``: ``episode.mp4`` and, when the
     recording has the cup and paddle paths, ``paths.png`` (appended to ``written``). Returns
     the trial's outcome for ``results.json``."""
-    from ..bench.campaign import build_world
+    from ..bench.campaign import build_world, run_trial
     from ..tasks.intercept import detection_camera
     from ..sim.camera import intrinsics_of
     from ..sim.scene import camera_mount_T
@@ -202,7 +194,8 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
     from ..viz.video import side_by_side_video
 
     world = build_world(scenario)
-    tr, ep = _recorded_trial(scenario, SKILLS[0], args.video_trial, args.seed, world, OBSERVER_RATE_HZ)
+    # the campaign's own trial (the same throw and randomness), recorded
+    tr, ep = run_trial(scenario, SKILLS[0], args.video_trial, args.seed, world, record=True, observer_rate_hz=OBSERVER_RATE_HZ)
     rec = ep.recording
     cam_cfg = detection_camera(scenario)
     frames = rec.camera_frames.get(cam_cfg.name, [])

@@ -38,6 +38,7 @@ from ..estimation.ballistic_fit import BallisticFitConfig, fit_rays
 from ..estimation.ballistic_tracker import IncrementalBallisticEstimator
 from ..estimation.crb import BallFlight, CameraPath, PixelNoise, catch_point_crb
 from ..estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
+from ._common import args_for_json
 
 NAME = "throw-bound"
 HELP = "Cramér-Rao bound, Monte Carlo and timing of the monocular ball-trajectory estimation"
@@ -197,6 +198,6 @@ def run(args: argparse.Namespace) -> int:
         results[name] = _case_results(cfg, radius, args, rng)
     _print_tables(out, results, args)
     if args.json:
-        Path(args.json).write_text(json.dumps({"args": {k: v for k, v in vars(args).items() if k not in ("func", "_run")}, "results": results}, indent=2))
+        Path(args.json).write_text(json.dumps({"args": args_for_json(args), "results": results}, indent=2))
         out.print(f"wrote {args.json}")
     return 0

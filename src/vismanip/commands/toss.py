@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from rich.table import Table
 
-from ..bench.scenario import load_scenario
+from ..bench.scenario import load_scenario, task_kind
 from ..errors import ConfigError
 from ..runtime import ReportKey
 from ._common import console, write_json
@@ -90,7 +90,7 @@ def _num(x: float | None, digits: int = 1) -> str:
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip toss``; returns the exit status."""
     from ..bench.campaign import build_world
-    from ..tasks.toss import TossKind, make_toss_task, options_of, sample_cup_xy
+    from ..tasks.toss import make_toss_task, options_of, sample_cup_xy
     from ..sim.runner import run_episode
     from ..skills.toss import TossSkill, TossSkillConfig
 
@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         task = make_toss_task(scenario, xy, opts)
         skill = TossSkill(args.perception, args.planner, TossSkillConfig(control_mode=args.control))
         ep = run_episode(world, skill, task, rng=np.random.default_rng(rng.integers(2**63)), q0=q0,
-                         extras=TossKind().skill_extras(scenario, task))
+                         extras=task_kind(scenario).skill_extras(scenario, task))
         row = _row(i, xy, ep)
         rows.append(row)
         tr = ep.skill_report.get(ReportKey.TRACKING, {})

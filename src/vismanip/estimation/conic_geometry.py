@@ -134,7 +134,10 @@ def nearest_point_on_conic(C: np.ndarray, p: np.ndarray, same_branch_as: np.ndar
     if not (np.all(np.isfinite(C)) and np.all(np.isfinite(p))):
         raise ValueError("nearest_point_on_conic: C and p must be finite")
     C = 0.5 * (C + C.T)
-    cands = _lagrange_candidates(C, p) + _axis_candidates(C, p)
+    # the conic's principal frame, once for both kinds of candidates: A = R diag(lam) R^T
+    lam, R = np.linalg.eigh(C[:2, :2])
+    q, g = R.T @ p, R.T @ C[:2, 2]
+    cands = _lagrange_candidates(C, lam, R, q, g) + _axis_candidates(C, lam, R, q, g)
     if not cands:
         return _no_point("no real point of the conic is stationary for the query (empty conic?)")
     A, b, f = C[:2, :2], C[:2, 2], C[2, 2]
@@ -157,12 +160,11 @@ def _no_point(reason: str) -> ClosestPoint:
     return ClosestPoint(success=False, reason=reason, uv=np.full(2, np.nan), distance_px=math.nan)
 
 
-def _lagrange_candidates(C: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
+def _lagrange_candidates(C: np.ndarray, lam: np.ndarray, R: np.ndarray, q: np.ndarray, g: np.ndarray) -> list[np.ndarray]:
     """Stationary points from the real roots mu of the quartic (see
-    :func:`nearest_point_on_conic`), where every ``1 + mu l_i`` is non-zero."""
-    A, b, f = C[:2, :2], C[:2, 2], C[2, 2]
-    lam, R = np.linalg.eigh(A)
-    q, g = R.T @ p, R.T @ b
+    :func:`nearest_point_on_conic`), where every ``1 + mu l_i`` is non-zero; ``lam``, ``R``:
+    eigenvalues and eigenvectors of the conic's A, ``q``, ``g``: p and b in that frame."""
+    f = C[2, 2]
     l1, l2 = lam
     N = [np.array([q[0], -g[0]]), np.array([q[1], -g[1]])]   # numerators, low -> high in mu
     D = [np.array([1.0, l1]), np.array([1.0, l2])]            # denominators 1 + mu l_i
@@ -182,12 +184,10 @@ def _lagrange_candidates(C: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
     return cands
 
 
-def _axis_candidates(C: np.ndarray, p: np.ndarray) -> list[np.ndarray]:
+def _axis_candidates(C: np.ndarray, lam: np.ndarray, R: np.ndarray, q: np.ndarray, g: np.ndarray) -> list[np.ndarray]:
     """The special solutions mu = -1/l_i, where y_i is free (p on the i-th symmetry axis) and
-    is solved from the conic directly."""
-    A, b, f = C[:2, :2], C[:2, 2], C[2, 2]
-    lam, R = np.linalg.eigh(A)
-    q, g = R.T @ p, R.T @ b
+    is solved from the conic directly (arguments as :func:`_lagrange_candidates`)."""
+    f = C[2, 2]
     cands: list[np.ndarray] = []
     scale = 1.0 + float(np.max(np.abs(C)))
     for i in range(2):

@@ -180,8 +180,6 @@ def shoot_speed(
         if len(idx) == 0:
             return -dist
         i = int(idx[0])
-        f = z[i] / (z[i] - z[i + 1])
-        pc = P[i] + f * (P[i + 1] - P[i])
         # refine with one short integration from the bracketing sample (secant on z)
         tl, th_ = 0.0, ts[i + 1] - ts[i]
         for _ in range(20):

@@ -138,6 +138,9 @@ def friction_torque(drive: JointAttributes, qd: np.ndarray) -> np.ndarray:
 
 # ---------------------------------------------------------------------------- kinematics helpers
 def _check(spec: RobotSpec, v: np.ndarray, name: str) -> np.ndarray:
+    a = np.asarray(v, dtype=float)
+    if a.shape == (spec.n,):  # the per-call path: no error message to format
+        return a
     return as_vector(f"{spec.name}: {name}", v, spec.n, finite=False)
 
 

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config import check_nonnegative, check_positive
 from ..types import as_vector
 from .kinematics import fk, jacobian
 from .spec import RobotSpec
@@ -92,11 +93,9 @@ class IKSettings:
         if isinstance(self.max_iterations, bool) or not isinstance(self.max_iterations, (int, np.integer)) or self.max_iterations < 1:
             raise ValueError(f"IKSettings.max_iterations: expected an integer >= 1, got {self.max_iterations!r}")
         for name in ("tol_position_m", "tol_angle_rad"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"IKSettings.{name}: expected a value > 0, got {getattr(self, name)!r}")
+            check_positive(f"IKSettings.{name}", getattr(self, name))
         for name in ("limit_margin", "damping", "null_gain"):
-            if not getattr(self, name) >= 0:
-                raise ValueError(f"IKSettings.{name}: expected a value >= 0, got {getattr(self, name)!r}")
+            check_nonnegative(f"IKSettings.{name}", getattr(self, name))
 
 
 def solve_ik(

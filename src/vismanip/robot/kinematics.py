@@ -18,6 +18,9 @@ __all__ = ["link_frames", "link_capsules", "fk", "jacobian", "manipulability"]
 
 
 def _check_q(spec: RobotSpec, q: np.ndarray) -> np.ndarray:
+    a = np.asarray(q, dtype=float)
+    if a.shape == (spec.n,):  # the per-call path: no error message to format
+        return a
     return as_vector(f"{spec.name}: q", q, spec.n, finite=False)
 
 

@@ -14,6 +14,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any, Protocol
 
 import numpy as np
@@ -38,7 +39,7 @@ class EpisodeOutcome(Protocol):
     def reason(self) -> str: ...
 
     @property
-    def kind(self) -> str: ...
+    def kind(self) -> Enum: ...  # the kind's OutcomeKind member; results record its name
 
 
 class EpisodeTask(Protocol):

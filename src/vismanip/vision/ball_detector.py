@@ -723,18 +723,19 @@ def _cluster_members(wb: _WindowBlob, cl: HLSCluster, min_area: float) -> _Membe
     d = cl.distance(sub[..., 0], sub[..., 2])
     member = inside & (d <= cl.gate)
     n_member = int(np.count_nonzero(member))
+    n_inside = int(np.count_nonzero(inside))
     if n_member < min_area:
-        return _Members(blob=None, n_inside=int(inside.sum()), colour_hs=(math.nan, math.nan))
+        return _Members(blob=None, n_inside=n_inside, colour_hs=(math.nan, math.nan))
     hs = sub[member]
     dh_med = float(np.median((hs[:, 0].astype(np.float32) - cl.hue + 90.0) % 180.0 - 90.0))
     colour_hs = ((cl.hue + dh_med) % 180.0, float(np.median(hs[:, 2])))
-    if n_member < int(np.count_nonzero(inside)):
+    if n_member < n_inside:
         # refill after the elliptical test (keep the component's outer shape)
         cnts, _ = cv2.findContours(member.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
         big = max(cnts, key=cv2.contourArea)
         blob = np.zeros((bh, bw), np.uint8)
         cv2.drawContours(blob, [big], -1, 1, thickness=cv2.FILLED)
-    return _Members(blob=blob, n_inside=int(inside.sum()), colour_hs=colour_hs)
+    return _Members(blob=blob, n_inside=n_inside, colour_hs=colour_hs)
 
 
 def _moment_shape(mom: dict, area: float, bx0: int, by0: int) -> tuple[np.ndarray, float, float]:
