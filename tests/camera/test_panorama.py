@@ -7,7 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from vismanip.camera.panorama import PanoramaModel, PanoramaStitcher, view_rotation, wrap_angle
+from vismanip.camera.panorama import (
+    PanoramaModel,
+    PanoramaStitcher,
+    view_rotation,
+    wrap_angle,
+)
 from vismanip.camera.pinhole import PinholeCamera
 from vismanip.errors import ConfigError
 from vismanip.servo.panoramic import panoramic_joint_delta

@@ -126,5 +126,6 @@ def test_height_rate_ibvs_decreases_exponentially():
     assert abs(ys[-1]) < 0.02 * ys[0]  # exp(-4) after 2 s
     with pytest.raises(ValueError, match="R_cam_world: expected shape"):
         vertical_centring_height_rate(0.1, 1.0, np.eye(2), lam)
-    # looking straight down, the height does not move the row: no command
-    assert vertical_centring_height_rate(0.1, 1.0, look_at_R([0, 0, 1.0], [0, 0, 0], up=[1, 0, 0]).T, lam) == 0.0
+    # looking straight down, the height moves the row only through y / Z: below min_gain, no command
+    down = look_at_R([0, 0, 1.0], [0, 0, 0], up=[1, 0, 0]).T
+    assert vertical_centring_height_rate(5e-4, 1.0, down, lam) == 0.0

@@ -137,12 +137,12 @@ class PanoramaModel:
         Column 0 is at ``yaw0``.
         """
         n = _check_n_views(n_views)
-        w = int(round(TWO_PI * camera.fx)) if width is None else int(width)
+        w = round(TWO_PI * camera.fx) if width is None else int(width)
         f = w / TWO_PI
         # rows the views reach: y/z in [(-0.5 - cy)/fy, (H - 0.5 - cy)/fy]; keep the smaller half
         half = min(camera.cy + 0.5, camera.height - 0.5 - camera.cy) / camera.fy
         tan_el = math.cos(math.pi / n) * half
-        h = 2 * int(math.floor(f * tan_el))
+        h = 2 * math.floor(f * tan_el)
         return cls(w, max(h, 1), f, (h - 1) / 2.0, float(yaw0))
 
     # ------------------------------------------------------------------ mappings

@@ -58,14 +58,14 @@ import numpy as np
 from ..config import check_positive
 
 __all__ = [
-    "panoramic_joint_delta",
-    "first_joint_target",
-    "first_joint_target_from_angle",
-    "paper_camera_angle",
     "click_ray_camera_height",
     "click_ray_camera_pitch",
-    "vertical_centring_pitch_rate",
+    "first_joint_target",
+    "first_joint_target_from_angle",
+    "panoramic_joint_delta",
+    "paper_camera_angle",
     "vertical_centring_height_rate",
+    "vertical_centring_pitch_rate",
 ]
 
 
