@@ -36,13 +36,13 @@ from .conic_geometry import conic_matrix
 
 __all__ = [
     "ConicFit",
+    "conic_to_ellipse",
+    "dual_conic",
+    "ellipse_to_conic",
     "fit_conic",
     "normalize_conic",
-    "conic_to_ellipse",
-    "ellipse_to_conic",
-    "dual_conic",
-    "sampson_distances",
     "sample_ellipse",
+    "sampson_distances",
 ]
 
 _C1_INV = np.array([[0.0, 0.0, 0.5], [0.0, -1.0, 0.0], [0.5, 0.0, 0.0]])  # inverse of the 4ac - b^2 constraint block

@@ -61,18 +61,18 @@ from ..config import check_positive
 from .conic_fit import _check_conic, dual_conic
 
 __all__ = [
-    "Ellipsoid",
+    "N_PARAMS",
     "ConicView",
-    "QuadricFitConfig",
-    "QuadricFit",
+    "Ellipsoid",
     "GraspAxes",
-    "projection_matrix",
+    "QuadricFit",
+    "QuadricFitConfig",
+    "fit_ellipsoid",
+    "grasp_axes",
     "project_dual_quadric",
     "project_ellipsoid",
-    "fit_ellipsoid",
+    "projection_matrix",
     "view_residual_jacobian",
-    "grasp_axes",
-    "N_PARAMS",
 ]
 
 N_PARAMS = 9
@@ -195,7 +195,7 @@ class QuadricFit:
 
     Attributes
     ----------
-    success, reason : outcome ("" on success).
+    success, reason : outcome ("" on a converged success; a note when LM stopped at ``max_nfev``).
     ellipsoid : the estimate (None on failure); ``centre`` (3,) m, ``semi_axes`` (3,) m and
         ``R_world_quadric`` (3, 3) repeat its fields.
     params : theta (9,). covariance : (9, 9) of theta (m, log, rad).
@@ -542,8 +542,11 @@ def fit_ellipsoid(views, config: QuadricFitConfig | None = None) -> QuadricFit:
     runs = [_irls(s, v, cfg) for s in starts]
     nfev = sum(r["nfev"] for r in runs)
     best = min(runs, key=lambda r: r["robust"])
-    if best["status"] <= 0 or not np.all(np.isfinite(best["theta"])):
-        return _failed(f"Levenberg-Marquardt did not converge (status {best['status']})", n, t0, nfev)
+    if best["status"] < 0 or not np.all(np.isfinite(best["theta"])):
+        return _failed(f"Levenberg-Marquardt failed (status {best['status']})", n, t0, nfev)
+    # status 0: max_nfev reached (seen with one view, whose depth-size valley LM crawls along):
+    # the estimate is kept and the reason says so
+    note = "" if best["status"] > 0 else f"stopped after max_nfev = {cfg.max_nfev} evaluations"
     theta = best["theta"]
     D = np.einsum("nij,jk,nlk->nil", v.P, _dual_quadrics(theta[None])[0], v.P)
     if np.any(D[:, 2, 2] >= 0):
@@ -554,7 +557,7 @@ def fit_ellipsoid(views, config: QuadricFitConfig | None = None) -> QuadricFit:
     rss = float(np.sum(best["w"][:, None] * _residuals(theta[None], v.P, v.x0, v.S, v.rho)[0] ** 2)) / best["scale"] ** 2
     s2 = rss / dof if n >= 3 else 1.0
     cov = s2 * np.linalg.inv(info)
-    return QuadricFit(True, "", Ellipsoid.from_params(theta), theta, cov, info, s2, best["scale"], best["w"], best["cost"],
+    return QuadricFit(True, note, Ellipsoid.from_params(theta), theta, cov, info, s2, best["scale"], best["w"], best["cost"],
                       float(np.sqrt(np.mean(best["e"] ** 2))), n, nfev, time.perf_counter() - t0)
 
 
