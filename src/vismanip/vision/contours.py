@@ -101,7 +101,7 @@ def contour_from_box(rgb: np.ndarray, box, iterations: int = 5, max_points: int 
     img = np.asarray(rgb)
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise ValueError(f"rgb: expected a (H, W, 3) uint8 image, got shape {img.shape} and dtype {img.dtype}")
-    u0, v0, u1, v1 = (int(round(float(x))) for x in np.asarray(box, dtype=float).reshape(4))
+    u0, v0, u1, v1 = (round(float(x)) for x in np.asarray(box, dtype=float).reshape(4))
     h, w = img.shape[:2]
     u0, v0, u1, v1 = max(u0, 0), max(v0, 0), min(u1, w - 1), min(v1, h - 1)
     if u1 - u0 < 4 or v1 - v0 < 4:
