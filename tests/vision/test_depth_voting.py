@@ -114,3 +114,34 @@ def test_bad_inputs():
         DepthVoter(np.zeros((10, 10), np.float32), (1.0, 1.0), CAM1)
     with pytest.raises(ValueError, match=r"click_uv: expected shape \(2,\)"):
         DepthVoter(np.zeros((10, 10), np.uint8), (1.0, 1.0, 1.0), CAM1)
+
+
+def test_scan_by_eq5_then_vote():
+    """Sec. II.B end to end on synthetic images: the eq. (5) scan moves the eye-in-hand camera along
+    the click's epipolar line; the views it takes vote the object's depth."""
+    from scipy.linalg import expm
+
+    from vismanip.servo.redundant import ScanGains, epipolar_scan_twist
+    from vismanip.spatial import skew
+
+    click_xy, Z_obj = np.array([0.03, 0.04]), 1.25
+    planes = _scene(Z_obj, click_xy)
+    reference = _render(CAM1, np.eye(4), planes)
+    eye = np.array([0.3, -0.15, 0.0])
+    T_c1_c2 = make_T(look_at_R(eye, [0.1, 0.2, 0.6], up=[0.0, -1.0, 0.0]), eye)
+    voter = DepthVoter(reference, CAM1.xy_to_uv(click_xy[None])[0], CAM1)
+    gains, dt = ScanGains(lambda1=2.0, v_scan=0.15, mode="translate"), 0.05
+    for k in range(100):
+        cmd = epipolar_scan_twist(inv_T(T_c1_c2), click_xy, gains)
+        if k >= 20 and k % 10 == 0:  # views once the line is centred
+            voter.add_view(_render(CAM2, T_c1_c2, planes), CAM2, inv_T(T_c1_c2))
+        X = np.zeros((4, 4))
+        X[:3, :3], X[:3, 3] = skew(cmd.v_cam[3:]), cmd.v_cam[:3]
+        T_c1_c2 = T_c1_c2 @ expm(X * dt)
+    assert np.abs(cmd.e1).max() < 1e-4
+    est = voter.result()
+    assert est.success, est.reason
+    assert est.depth_m == pytest.approx(Z_obj, rel=0.005)
+    # the object point seen from the last pose: inside the eye-in-hand view
+    p2 = inv_T(T_c1_c2)[:3, :3] @ est.point_c1 + inv_T(T_c1_c2)[:3, 3]
+    assert CAM2.in_image(CAM2.project(p2))[0]

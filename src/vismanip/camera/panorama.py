@@ -285,6 +285,12 @@ class PanoramaStitcher:
         self._maps = maps
         self._weights = [np.where(self.valid, w / np.where(self.valid, total, 1.0), 0.0).astype(np.float32)
                          for w in weights]
+        # each view fills a band of columns only: remap those (a view's band may wrap past column 0)
+        self._bands = []
+        for (mx, my), w in zip(maps, self._weights):
+            cols = np.flatnonzero(w.any(axis=0))
+            self._bands.append((cols, np.ascontiguousarray(mx[:, cols]), np.ascontiguousarray(my[:, cols]),
+                                np.ascontiguousarray(w[:, cols])))
 
     def remap_tables(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per view ``(map_x, map_y, weight)``, each (H, W) float32 over the panorama: the view's
@@ -297,16 +303,19 @@ class PanoramaStitcher:
         in view order; 0 where no view sees (``valid`` is False)."""
         if len(images) != self.n_views:
             raise ValueError(f"images: expected {self.n_views} views, got {len(images)}")
-        out = None
-        for k, (img, (mx, my), w) in enumerate(zip(images, self._maps, self._weights)):
+        first = np.asarray(images[0])
+        out = np.zeros((self.model.height, self.model.width) + first.shape[2:], np.float32)
+        for k, (img, (cols, mx, my, w)) in enumerate(zip(images, self._bands)):
             img = np.asarray(img)
-            if img.shape[:2] != (self.camera.height, self.camera.width):
-                raise ValueError(f"images[{k}]: expected shape ({self.camera.height}, {self.camera.width}, ...), "
-                                 f"got {img.shape}")
+            if img.shape[:2] != (self.camera.height, self.camera.width) or img.shape[2:] != first.shape[2:]:
+                raise ValueError(f"images[{k}]: expected shape ({self.camera.height}, {self.camera.width}"
+                                 f"{''.join(', ' + str(c) for c in first.shape[2:])}), got {img.shape}")
+            if len(cols) == 0:
+                continue
             warped = cv2.remap(img, mx, my, interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
             ww = w if warped.ndim == 2 else w[:, :, None]
-            out = warped.astype(np.float32) * ww if out is None else out + warped.astype(np.float32) * ww
-        if np.asarray(images[0]).dtype == np.uint8:
+            out[:, cols] += warped.astype(np.float32) * ww
+        if first.dtype == np.uint8:
             return np.clip(np.rint(out), 0, 255).astype(np.uint8)
         return out
 
