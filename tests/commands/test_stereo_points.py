@@ -53,8 +53,19 @@ def maps():
     return imgs, m1, m2
 
 
-@pytest.mark.parametrize("pair", ["06", "12"])
-def test_stereo_points_on_a_real_rectified_pair(maps, pair, tmp_path, capsys):
+def _box(x, y, w, h):
+    return ["--box", str(x), str(y), str(x + w), str(y + h)]
+
+
+def _whole(x, y, w, h):
+    return []
+
+
+@pytest.mark.parametrize(("pair", "box_args", "guess"), [("06", _box, False), ("12", _box, True), ("06", _whole, False), ("01", _whole, False)])
+def test_stereo_points_on_a_real_rectified_pair(maps, pair, box_args, guess, tmp_path, capsys):
+    """Defaults (guess 'auto'), or the board's median disparity as the guess; with the board's box
+    or on the whole image (no box). Pair 12 with 'auto' keeps only 87 % within 1 px (SGM's guess
+    is one square off on part of the board), hence the given guess there."""
     imgs, m1, m2 = maps
     left = cv2.remap(imgs[pair][0], *m1, cv2.INTER_LINEAR)
     right = cv2.remap(imgs[pair][1], *m2, cv2.INTER_LINEAR)
@@ -68,8 +79,8 @@ def test_stereo_points_on_a_real_rectified_pair(maps, pair, tmp_path, capsys):
     hull = cv2.convexHull(g.reshape(-1, 2).astype(np.float32))
     x, y, w, h = cv2.boundingRect(hull)
     out = tmp_path / "pts.json"
-    args = _args(str(tmp_path / "l.png"), str(tmp_path / "r.png"), "--json", str(out), "--box", str(x), str(y), str(x + w), str(y + h),
-                 "--guess-disparity-px", f"{np.median(cl[:, 0] - cr[:, 0]):.1f}")
+    extra = ["--guess-disparity-px", f"{np.median(cl[:, 0] - cr[:, 0]):.1f}"] if guess else []
+    args = _args(str(tmp_path / "l.png"), str(tmp_path / "r.png"), "--json", str(out), *box_args(x, y, w, h), *extra)
     assert stereo_points.run(args) == 0
     assert "sparse model time" in capsys.readouterr().out
     pts = json.loads(out.read_text())
@@ -77,8 +88,8 @@ def test_stereo_points_on_a_real_rectified_pair(maps, pair, tmp_path, capsys):
     uvd = np.array([[p["u"], p["v"], p["disparity_px"]] for p in pts])
     inside = np.array([cv2.pointPolygonTest(hull, (float(u), float(v)), False) >= 0 for u, v, _ in uvd])
     err = np.abs(uvd[inside, 2] - np.c_[uvd[inside, :2], np.ones(inside.sum())] @ coef)
-    assert inside.sum() >= 150  # measured when written: 203 (06), 155 (12)
-    assert np.mean(err <= 1.0) >= 0.90  # 1.00 and 0.99
+    assert inside.sum() >= 150
+    assert np.mean(err <= 1.0) >= 0.90
 
 
 def test_max_points_caps_and_errors_exit_2(tmp_path, capsys):

@@ -219,3 +219,17 @@ def test_harris_points_stay_in_the_box_and_bad_inputs_are_named():
         SparseStereoConfig(fb_max_px=0.0)
     with pytest.raises(ValueError, match=r"T_left_right: expected shape \(4, 4\)"):
         StereoRig(np.eye(3), np.eye(3), np.eye(3))
+
+
+def test_auto_guess_reaches_disparities_beyond_klt():
+    """A 90 px shift: KLT from 0 cannot reach it; the coarse SGM guess ("auto") does."""
+    rng = np.random.default_rng(6)
+    big = _texture(rng, (160, 440))
+    left, right = big[:, 100:340], big[:, 190:430]
+    box = (20, 20, 220, 140)
+    assert sparse_model_rectified(left, right, box).n_points < 10
+    res = sparse_model_rectified(left, right, box, guess_disparity_px="auto")
+    assert res.n_points > 30
+    np.testing.assert_allclose(np.median(res.disparity_px), 90.0, atol=0.05)
+    with pytest.raises(ValueError, match="guess_disparity_px: expected a number of px or 'auto'"):
+        sparse_model_rectified(left, right, box, guess_disparity_px="sgm")

@@ -6,7 +6,8 @@ Example::
         --box 150 100 500 380
 
 finds Harris points in LEFT (inside ``--box``, default the whole image), matches each into RIGHT
-with pyramidal KLT (Lucas-Kanade), keeps a match when the forward-backward round trip closes
+with pyramidal KLT (Lucas-Kanade; started from a coarse semi-global-matching disparity unless
+``--guess-disparity-px`` gives one), keeps a match when the forward-backward round trip closes
 within ``--fb-max-px`` and the epipolar check of a rectified pair holds (same row:
 ``|v_left - v_right| <= --epipolar-max-px``; disparity within ``--disparity-range``), and writes the
 JSON list ``[{"u": .., "v": .., "disparity_px": ..}, ...]`` (left pixel, disparity
@@ -37,6 +38,16 @@ NAME = "stereo-points"
 HELP = "sparse stereo points (Harris + KLT, epipolar check) of a rectified image pair (paper 001, III-A.1)"
 
 
+def _guess(text: str) -> float | str:
+    """``--guess-disparity-px``: ``auto`` or a number of px."""
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of px or 'auto', got {text!r}") from None
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``vismanip stereo-points`` to ``parser``."""
     d = SparseStereoConfig()
@@ -54,8 +65,9 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help=f"largest |v_left - v_right|, px (default {d.epipolar_max_px})")
     parser.add_argument("--disparity-range", type=float, nargs=2, default=list(d.disparity_range_px), metavar=("MIN", "MAX"),
                         help=f"accepted u_left - u_right, px (default {d.disparity_range_px[0]} {d.disparity_range_px[1]})")
-    parser.add_argument("--guess-disparity-px", type=float, default=0.0, metavar="PX",
-                        help="KLT's starting disparity, px (helps when disparities exceed ~30 px; default 0)")
+    parser.add_argument("--guess-disparity-px", type=_guess, default="auto", metavar="PX",
+                        help="KLT's starting disparity, px, or 'auto' (default): each point's from a coarse semi-global "
+                        "matching of the half-size pair (KLT alone reaches a few tens of px)")
 
 
 def points_json(res: SparseStereoResult) -> list[dict[str, float]]:

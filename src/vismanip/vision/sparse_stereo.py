@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
 from ..config import check_positive, check_range
 from ..spatial import inv_T, skew
@@ -47,6 +48,7 @@ __all__ = [
     "StereoRig",
     "StereoTrackResult",
     "benchmark_sparse_model",
+    "coarse_disparity",
     "epipolar_distance_px",
     "harris_points",
     "klt_forward_backward",
@@ -55,7 +57,7 @@ __all__ = [
 ]
 
 #: Rejection reasons counted in :attr:`SparseStereoResult.n_rejected`, in the order they are tested.
-REJECT_REASONS = ("klt_lost", "forward_backward", "outside_image", "epipolar", "disparity", "behind_camera")
+REJECT_REASONS = ("klt_lost", "forward_backward", "outside_image", "epipolar", "disparity", "neighbours", "behind_camera")
 
 
 @dataclass(frozen=True)
@@ -77,6 +79,12 @@ class SparseStereoConfig:
     epipolar_max_px : largest distance to the epipolar line (``|v_l - v_r|`` when rectified), px.
     disparity_range_px : accepted ``u_l - u_r`` of a rectified pair, px (a point in front of a
         rig whose right camera is to the right of the left one has ``d > 0``).
+    neighbour_k, neighbour_max_px : rectified pairs: a point whose disparity differs by more
+        than ``neighbour_max_px`` from the median of its ``neighbour_k`` nearest neighbours' (in
+        the left image) is rejected -- a smoothness (disparity-gradient) check that removes KLT
+        matches locked one period off on a repetitive texture; 0 (default) disables it. On the
+        real chessboard pairs it removed more good points than bad ones (wrong matches come in
+        clusters), so it is off by default.
     """
 
     max_points: int = 500
@@ -92,6 +100,8 @@ class SparseStereoConfig:
     fb_max_px: float = 0.5
     epipolar_max_px: float = 1.0
     disparity_range_px: tuple[float, float] = (0.5, 1000.0)
+    neighbour_k: int = 0
+    neighbour_max_px: float = 3.0
 
     def __post_init__(self) -> None:
         check_positive("max_points", self.max_points)
@@ -105,6 +115,8 @@ class SparseStereoConfig:
         check_positive("klt_eps", self.klt_eps)
         check_positive("fb_max_px", self.fb_max_px)
         check_positive("epipolar_max_px", self.epipolar_max_px)
+        check_range("neighbour_k", self.neighbour_k, 0, 1000)
+        check_positive("neighbour_max_px", self.neighbour_max_px)
         lo, hi = self.disparity_range_px
         if not lo <= hi:
             raise ValueError(f"disparity_range_px: expected (min, max) with min <= max, got {self.disparity_range_px!r}")
@@ -334,14 +346,57 @@ def _reject(keep: np.ndarray, bad: np.ndarray, reason: str, counts: dict[str, in
     keep &= ~bad
 
 
-def _match(left, right, box, cfg: SparseStereoConfig, guess_shift_px: float):
+def coarse_disparity(left: np.ndarray, right: np.ndarray, max_disparity_px: float = 256.0, scale: float = 0.5) -> np.ndarray:
+    """Dense coarse disparity (H, W) of a rectified pair, px at full resolution, NaN where unknown.
+
+    Semi-global matching (Hirschmueller 2008, :class:`cv2.StereoSGBM`) on the pair downscaled
+    by ``scale``: only the starting point of the KLT match of each Harris point (KLT alone
+    converges from a few tens of px at most, and locks onto the wrong square of a repetitive
+    texture such as a chessboard; SGM's smoothness term resolves that).
+    """
+    gl, gr = _gray("left", left), _gray("right", right)
+    check_positive("max_disparity_px", max_disparity_px)
+    check_range("scale", scale, 0.05, 1.0)
+    ls = cv2.resize(gl, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    rs = cv2.resize(gr, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
+    bs = 5
+    nd = max(16, int(np.ceil(max_disparity_px * scale / 16.0)) * 16)
+    # SGBM leaves the leftmost numDisparities columns unmatched: pad both images on the left
+    # (replicated border) and crop the padding off the result.
+    ls = cv2.copyMakeBorder(ls, 0, 0, nd, 0, cv2.BORDER_REPLICATE)
+    rs = cv2.copyMakeBorder(rs, 0, 0, nd, 0, cv2.BORDER_REPLICATE)
+    sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=nd, blockSize=bs, P1=8 * bs * bs, P2=32 * bs * bs,
+                                 uniquenessRatio=10, speckleWindowSize=50, speckleRange=2)
+    d = sgbm.compute(ls, rs)[:, nd:].astype(np.float32) / 16.0
+    d[d < 0] = np.nan
+    return cv2.resize(d / scale, (gl.shape[1], gl.shape[0]), interpolation=cv2.INTER_NEAREST)
+
+
+def _guess(gl, gr, uv_l, guess, cfg: SparseStereoConfig) -> np.ndarray | None:
+    """KLT's starting points in the right image: ``u - guess`` (a number), or from :func:`coarse_disparity` ("auto")."""
+    if len(uv_l) == 0:
+        return None
+    if isinstance(guess, str):
+        if guess != "auto":
+            raise ValueError(f"guess_disparity_px: expected a number of px or 'auto', got {guess!r}")
+        D = coarse_disparity(gl, gr, cfg.disparity_range_px[1] if cfg.disparity_range_px[1] < 1000 else 256.0)
+        ij = np.clip(np.round(uv_l).astype(int), 0, [gl.shape[1] - 1, gl.shape[0] - 1])
+        d = D[ij[:, 1], ij[:, 0]]
+        fallback = float(np.nanmedian(d)) if np.any(np.isfinite(d)) else 0.0
+        d = np.where(np.isfinite(d), d, fallback)
+    else:
+        d = np.full(len(uv_l), float(guess))
+    return uv_l - np.c_[d, np.zeros(len(d))]
+
+
+def _match(left, right, box, cfg: SparseStereoConfig, guess_disparity):
     """Harris in left, KLT into right with the forward-backward and image checks."""
     gl, gr = _gray("left", left), _gray("right", right)
     if gl.shape != gr.shape:
         raise ValueError(f"right: expected the size of left {gl.shape}, got {gr.shape}")
     uv_l = harris_points(gl, box, cfg)
     counts = {r: 0 for r in REJECT_REASONS}
-    guess = uv_l - np.array([guess_shift_px, 0.0]) if len(uv_l) else None
+    guess = _guess(gl, gr, uv_l, guess_disparity, cfg)
     uv_r, found, fb = klt_forward_backward(gl, gr, uv_l, cfg, guess)
     keep = np.ones(len(uv_l), bool)
     _reject(keep, ~found, "klt_lost", counts)
@@ -352,9 +407,22 @@ def _match(left, right, box, cfg: SparseStereoConfig, guess_shift_px: float):
     return uv_l, uv_r, keep, counts
 
 
+def _neighbour_consistent(uv: np.ndarray, d: np.ndarray, keep: np.ndarray, cfg: SparseStereoConfig) -> np.ndarray:
+    """(N,) bool: the kept point's disparity is within ``neighbour_max_px`` of its neighbours' median."""
+    ok = np.ones(len(uv), bool)
+    k = int(cfg.neighbour_k)
+    idx = np.flatnonzero(keep)
+    if k == 0 or len(idx) <= k:
+        return ok
+    _, nn = cKDTree(uv[idx]).query(uv[idx], k=k + 1)
+    med = np.median(d[idx][nn[:, 1:]], axis=1)
+    ok[idx] = np.abs(d[idx] - med) <= cfg.neighbour_max_px
+    return ok
+
+
 def sparse_model_rectified(
     left: np.ndarray, right: np.ndarray, box=None, rig: RectifiedRig | None = None,
-    config: SparseStereoConfig | None = None, guess_disparity_px: float = 0.0,
+    config: SparseStereoConfig | None = None, guess_disparity_px: float | str = 0.0,
 ) -> SparseStereoResult:
     """Sparse model of a RECTIFIED pair (Sec. III-A.1): Harris in ``box`` of ``left``, KLT into
     ``right``, kept when ``|v_l - v_r| <= epipolar_max_px`` and ``u_l - u_r`` in ``disparity_range_px``.
@@ -366,7 +434,9 @@ def sparse_model_rectified(
     rig : the rectified calibration; with it ``points_cam`` = ``(u - cx, v - cy, f) B / d``
         in the left (rectified) camera frame, m; without it ``points_cam`` is None.
     config : front-end parameters.
-    guess_disparity_px : KLT's starting shift ``u_r = u_l - guess`` (helps wide baselines).
+    guess_disparity_px : KLT's starting shift ``u_r = u_l - guess``, px; ``"auto"``: each point's
+        from :func:`coarse_disparity` (SGM on the half-size pair; for disparities beyond KLT's
+        reach of a few tens of px, i.e. near objects or wide baselines).
 
     Returns
     -------
@@ -390,6 +460,7 @@ def sparse_model_rectified(
     d = uv_l[:, 0] - uv_r[:, 0]
     lo, hi = cfg.disparity_range_px
     _reject(keep, ~((d >= lo) & (d <= hi)), "disparity", counts)
+    _reject(keep, ~_neighbour_consistent(uv_l, d, keep, cfg), "neighbours", counts)
     uv_l, uv_r, d, epi = uv_l[keep], uv_r[keep], d[keep], epi[keep]
     p = None
     if rig is not None:
