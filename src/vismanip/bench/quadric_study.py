@@ -46,7 +46,13 @@ from scipy.spatial.transform import Rotation
 from ..camera.pinhole import PinholeCamera
 from ..estimation.conic_fit import conic_to_ellipse, fit_conic, sample_ellipse
 from ..estimation.next_best_view import NextBestViewConfig, look_at_pose, next_best_view
-from ..estimation.quadric import ConicView, Ellipsoid, QuadricFitConfig, fit_ellipsoid, project_ellipsoid
+from ..estimation.quadric import (
+    ConicView,
+    Ellipsoid,
+    QuadricFitConfig,
+    fit_ellipsoid,
+    project_ellipsoid,
+)
 from ..vision.contours import mask_edge_points
 
 __all__ = [

@@ -189,6 +189,13 @@ def fit_conic(uv: np.ndarray, min_points: int = 6) -> ConicFit:
     if coeffs is None:
         return ConicFit(False, "no ellipse fits the points (degenerate scatter matrix)", nan, float("nan"), len(uv))
     C = normalize_conic(T.T @ conic_matrix(coeffs) @ T)  # C_px = T^T C_n T
+    try:
+        _, ab, _ = conic_to_ellipse(C)
+    except ValueError as e:
+        return ConicFit(False, f"degenerate conic: {e}", nan, float("nan"), len(uv))
+    if not ab[1] > 1e-4 * ab[0]:
+        return ConicFit(False, f"degenerate ellipse: semi-axes {ab[0]:.3g} and {ab[1]:.3g} px (collinear points?)", nan,
+                        float("nan"), len(uv))
     rms = float(np.sqrt(np.mean(sampson_distances(C, uv) ** 2)))
     return ConicFit(True, "", C, rms, len(uv))
 

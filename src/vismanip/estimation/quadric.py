@@ -29,7 +29,8 @@ Robustness. The paper's "robust Levenberg-Marquardt" [23] is not specified; we r
 iteratively reweighted least squares with Huber weights per *view* (a bad contour spoils one
 view's conic, not one parameter) around ``scipy.optimize.least_squares(method="lm")`` (MINPACK's
 LM, which is the paper's algorithm; ``loss="huber"`` needs ``method="trf"``, which is not LM).
-The scale is the larger of ``sigma_px`` and 1.4826 x the median view error.
+The scale is ``sigma_px`` (``robust_scale="fixed"``, the default) or the larger of it and
+1.4826 x the median view error (``"mad"``).
 
 Prior. A weak Gaussian prior on theta around the initial estimate (residual rows
 ``(theta - theta_0) / sigma_prior``) keeps one or two views solvable (one view cannot tell depth
@@ -165,6 +166,9 @@ class QuadricFitConfig:
     size_guess_m : mean semi-axis assumed for the depth of a single view, m.
     prior_sigma_centre_m, prior_sigma_log_axes, prior_sigma_rotation_rad : the weak prior.
     max_nfev : most residual evaluations of one LM run.
+    robust_scale : ``"fixed"``: the Huber scale is ``sigma_px``; ``"mad"``: the larger of
+        ``sigma_px`` and 1.4826 x the median view error (which an outlier inflates through the
+        first, unweighted round: a 25 px outlier among 6 views kept a weight of 0.8).
     """
 
     sigma_px: float = 1.0
@@ -175,8 +179,11 @@ class QuadricFitConfig:
     prior_sigma_log_axes: float = 1.0
     prior_sigma_rotation_rad: float = np.pi
     max_nfev: int = 400
+    robust_scale: str = "fixed"
 
     def __post_init__(self) -> None:
+        if self.robust_scale not in ("fixed", "mad"):
+            raise ValueError(f"QuadricFitConfig.robust_scale: expected 'fixed' or 'mad', got {self.robust_scale!r}")
         for name in ("sigma_px", "huber_k", "size_guess_m", "prior_sigma_centre_m", "prior_sigma_log_axes",
                      "prior_sigma_rotation_rad"):
             check_positive(f"QuadricFitConfig.{name}", getattr(self, name))
@@ -476,8 +483,8 @@ def _lm(theta0: np.ndarray, v: _Views, cfg: QuadricFitConfig, w: np.ndarray, sca
 
 
 def _irls(theta0: np.ndarray, v: _Views, cfg: QuadricFitConfig) -> dict:
-    """Huber IRLS around LM (module doc): per-view weights ``min(1, k s / e_j)``, robust scale
-    ``s = max(sigma_px, 1.4826 median e_j)``."""
+    """Huber IRLS around LM (module doc): per-view weights ``min(1, k s / e_j)`` with the scale
+    ``s`` of ``cfg.robust_scale``."""
     n = len(v.P)
     w, scale, nfev = np.ones(n), cfg.sigma_px, 0
     theta = theta0
@@ -485,7 +492,7 @@ def _irls(theta0: np.ndarray, v: _Views, cfg: QuadricFitConfig) -> dict:
         sol, jac = _lm(theta0, v, cfg, w, scale)
         theta, nfev, status = sol.x, nfev + sol.nfev, sol.status
         e = _view_errors(theta, v)
-        scale_new = max(cfg.sigma_px, 1.4826 * float(np.median(e)))
+        scale_new = max(cfg.sigma_px, 1.4826 * float(np.median(e))) if cfg.robust_scale == "mad" else cfg.sigma_px
         w_new = np.minimum(1.0, cfg.huber_k * scale_new / np.maximum(e, 1e-300))
         done = np.max(np.abs(w_new - w)) < 1e-3 and abs(scale_new - scale) < 1e-3 * scale
         if done:
