@@ -13,9 +13,17 @@ the runner fills only for skills whose class declares ``uses_truth = True`` (the
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, Protocol, Sequence, runtime_checkable
+from typing import (
+    TYPE_CHECKING,
+    Any,
+    ClassVar,
+    Literal,
+    Protocol,
+    runtime_checkable,
+)
 
 import numpy as np
 
@@ -25,17 +33,19 @@ if TYPE_CHECKING:  # pragma: no cover
     from .robot.spec import RobotSpec
 
 __all__ = [
-    "ReportKey",
-    "Frame",
     "ArmState",
-    "JointCommand",
-    "CameraInfo",
     "BallInfo",
-    "ToolInfo",
-    "SkillContext",
-    "Truth",
+    "CameraInfo",
+    "Frame",
+    "HandState",
+    "JointCommand",
+    "ReportKey",
     "Skill",
+    "SkillContext",
     "StateHistory",
+    "ToolInfo",
+    "Truth",
+    "User",
 ]
 
 
@@ -67,13 +77,27 @@ class Frame:
 
 
 @dataclass(frozen=True)
+class HandState:
+    """What a parallel-jaw hand measures: the jaw width (m), the grasp force per finger from its
+    load cells (N), whether its optical barrier between the fingertips is interrupted, and
+    whether it is in a force-controlled grasp (rather than a width move)."""
+
+    width_m: float
+    force_n: float
+    beam_blocked: bool
+    grasping: bool = False
+
+
+@dataclass(frozen=True)
 class ArmState:
-    """Measured joint state at time ``t_s``: positions ``q`` (rad or m) and velocities ``qd``."""
+    """Measured joint state at time ``t_s``: positions ``q`` (rad or m) and velocities ``qd``;
+    ``hand`` is the hand's measurements where the arm carries one (None otherwise)."""
 
     t_s: float
     q: np.ndarray
     qd: np.ndarray
     gripper: float | None = None
+    hand: HandState | None = None
 
 
 @dataclass(frozen=True)
@@ -85,6 +109,8 @@ class JointCommand:
     (what an interpolating trajectory generator such as ruckig produces). ``gripper`` in [0, 1]
     is the opening (1 open). ``torque`` (N m) is a direct joint-torque command for
     torque-controlled skills (LQR); it bypasses the motion limits but not the torque limits.
+    ``grip_force_n`` asks a force-controlled hand to grasp: close until its load cells measure
+    this force per finger (N), then hold it (it overrides ``gripper``).
     All None means "hold": decelerate to rest.
     """
 
@@ -92,6 +118,7 @@ class JointCommand:
     q: np.ndarray | None = None
     gripper: float | None = None
     torque: np.ndarray | None = None
+    grip_force_n: float | None = None
 
     @staticmethod
     def hold() -> JointCommand:
@@ -148,6 +175,16 @@ class ToolInfo:
     radius_m: float = 0.0
 
 
+class User(Protocol):
+    """The person who tells the robot what to grasp (the SAM system's one or two clicks, papers/001
+    Sec. II, III-A). On a robot it is a GUI; in the lab a simulated user clicks on the target."""
+
+    def click(self, frame: Frame, n: int = 1) -> np.ndarray | None:
+        """``n`` clicked pixels (n, 2) (u, v) on ``frame`` (n = 1: a point on the object; n = 2:
+        the opposite corners of a box around it), or None when the person sees nothing to click."""
+        ...
+
+
 class Truth(Protocol):
     """Ground truth, available only to the bench and to oracle skills."""
 
@@ -172,9 +209,10 @@ class SkillContext:
     rng : random generator for skills that need randomness (seeded by the campaign).
     truth : ground truth; set only for skills with ``uses_truth = True``.
     extras : scenario-specific information (documented by the scenario).
+    user : the person who points at the object to grasp (tasks with a user), or None.
     """
 
-    robot: "RobotSpec"
+    robot: RobotSpec
     T_world_base: np.ndarray
     control_period_s: float
     cameras: dict[str, CameraInfo] = field(default_factory=dict)
@@ -184,6 +222,7 @@ class SkillContext:
     rng: np.random.Generator = field(default_factory=lambda: np.random.default_rng(0))
     truth: Truth | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    user: User | None = None
 
 
 class ReportKey(StrEnum):
@@ -192,6 +231,8 @@ class ReportKey(StrEnum):
     plain JSON dict and ``report[ReportKey.FAILURE_REASON] == report["failure_reason"]``."""
 
     FAILURE_REASON = "failure_reason"  # why the skill gave up (a physical miss then carries it)
+    # grasping
+    FIRST_STAGE_END_S = "first_stage_end_s"  # when the first stage (object into the hand view) ended, s
     # catching
     PREDICTIONS = "predictions"  # catch-point predictions against time (tasks/catch_prediction.py)
     DETECTED = "detected"  # the detections the predictions used

@@ -235,18 +235,18 @@ class RobotConfig:
     base_position_m : base origin in the world, m.
     base_yaw_deg : rotation of the base about the world z, degrees.
     q_start : initial joint positions, rad (default: the model's home).
-    tool : "cup" (catcher), "paddle", "gripper" or "none".
+    tool : "cup" (catcher), "paddle", "gripper" (OpenManipulator-X), "hand" (Franka Hand) or "none".
     """
 
     name: str = "panda"
     base_position_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     base_yaw_deg: float = 0.0
     q_start: tuple[float, ...] | None = None
-    tool: Literal["cup", "paddle", "gripper", "none"] = "cup"
+    tool: Literal["cup", "paddle", "gripper", "hand", "none"] = "cup"
 
     def __post_init__(self) -> None:
         check_vector("robot.base_position_m", self.base_position_m, 3)
-        check_choice("robot.tool", self.tool, ("cup", "paddle", "gripper", "none"))
+        check_choice("robot.tool", self.tool, ("cup", "paddle", "gripper", "hand", "none"))
 
 
 @dataclass(frozen=True)

@@ -103,6 +103,33 @@ class Renderer:
         z = n * f / ((1.0 - d) * (f - n) + n)
         return rgb, z.astype(np.float32)
 
+    def render_segmentation(self, data: mujoco.MjData, camera: str | int, width: int, height: int) -> np.ndarray:
+        """The body seen at each pixel of ``camera``: (height, width) int32 body ids, -1 where
+        no geom is seen. (The simulated user's click uses it; skills never see it.)"""
+        self._gl.make_current()
+        mujoco.mj_kinematics(self.model, data)
+        self._cam.fixedcamid = self._camera_id(camera)
+        mujoco.mjv_updateScene(self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 1
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 1
+        rect = mujoco.MjrRect(0, 0, width, height)
+        try:
+            mujoco.mjr_render(rect, self._scene, self._con)
+            buf = np.empty((height, width, 3), np.uint8)
+            mujoco.mjr_readPixels(buf, None, rect, self._con)
+        finally:
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = 0
+            self._scene.flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = 0
+        seg = np.flipud(buf).astype(np.int32)
+        idx = seg[:, :, 0] + seg[:, :, 1] * 256 + seg[:, :, 2] * 65536 - 1  # scene geom index + 1 in the colour
+        lut = np.full(self._scene.ngeom + 1, -1, np.int32)
+        for i in range(self._scene.ngeom):
+            g = self._scene.geoms[i]
+            if g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                lut[i] = self.model.geom_bodyid[g.objid]
+        idx[(idx < 0) | (idx >= self._scene.ngeom)] = self._scene.ngeom
+        return lut[idx]
+
     def close(self) -> None:
         if self._con is not None:
             self._con.free()

@@ -24,7 +24,7 @@ from ..runtime import BallInfo, Frame, JointCommand, Skill, SkillContext, ToolIn
 from .scene import PADDLE_RADIUS_M, cup_tool_info
 from .world import World
 
-__all__ = ["EpisodeTask", "EpisodeOutcome", "EpisodeResult", "Recording", "run_episode", "make_context"]
+__all__ = ["EpisodeOutcome", "EpisodeResult", "EpisodeTask", "Recording", "make_context", "run_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -119,8 +119,13 @@ class _WorldTruth:
         return self._world.ball_state()
 
 
-def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: dict | None = None) -> SkillContext:
-    """The :class:`SkillContext` of ``world`` for ``skill`` (truth only if it ``uses_truth``)."""
+def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: dict | None = None,
+                 task: EpisodeTask | None = None) -> SkillContext:
+    """The :class:`SkillContext` of ``world`` for ``skill`` (truth only if it ``uses_truth``).
+
+    A task may add to it: ``task.truth(world)`` (the truth an oracle of that task reads, e.g.
+    the target object's mesh and pose) and ``task.user(world)`` (the person who points at the
+    target, :class:`vismanip.runtime.User`)."""
     parts = world.parts
     ball = None
     if parts.ball is not None:
@@ -142,9 +147,14 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
         tool=tool,
         gravity=np.asarray(parts.physics.gravity, dtype=float),
         rng=rng,
-        truth=_WorldTruth(world) if getattr(skill, "uses_truth", False) else None,
+        truth=_truth(world, task) if getattr(skill, "uses_truth", False) else None,
         extras=dict(extras or {}),
+        user=task.user(world) if hasattr(task, "user") else None,
     )
+
+
+def _truth(world: World, task: EpisodeTask | None):
+    return task.truth(world) if hasattr(task, "truth") else _WorldTruth(world)
 
 
 def run_episode(
@@ -174,7 +184,7 @@ def run_episode(
     rng = rng or np.random.default_rng(0)
     world.reset(q0, rng=np.random.default_rng(rng.integers(2**63)))
     task.reset(world, np.random.default_rng(rng.integers(2**63)))
-    ctx = make_context(world, skill, np.random.default_rng(rng.integers(2**63)), extras)
+    ctx = make_context(world, skill, np.random.default_rng(rng.integers(2**63)), extras, task)
     skill.reset(ctx)
     loop = _EpisodeLoop(world, skill, record, observer_rate_hz)
     loop.run(task)

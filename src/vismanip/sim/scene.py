@@ -360,6 +360,10 @@ def _add_tool(last, parts: SceneParts) -> np.ndarray | None:
         T_ee_tool = _add_cup(last, parts.cup, robot.T_last_ee)
     elif tool == "paddle":
         T_ee_tool = _add_paddle(last, robot.T_last_ee)
+    elif tool == "hand":
+        from .franka_hand import T_EE_TCP  # (the hand's geoms come from its scene hook)
+
+        T_ee_tool = T_EE_TCP
     if T_ee_tool is not None:
         ts = last.add_site()
         ts.name = "tool"

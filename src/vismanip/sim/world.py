@@ -25,7 +25,7 @@ from .config import DriveConfig
 from .render import Renderer
 from .scene import LabScene, SceneParts, build_scene
 
-__all__ = ["World", "JointDrive"]
+__all__ = ["JointDrive", "World"]
 
 
 @dataclass
@@ -102,6 +102,8 @@ class World:
         self._commanded = False
         # an optional actuator named "gripper" (added by a scene hook) takes JointCommand.gripper
         self.gripper_actuator = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, "gripper")
+        # a hand with its own firmware (sim.franka_hand.HandController), attached by the task
+        self.hand = None
         self._act = np.array(
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{j}") for j in self.robot.joint_names]
         )
@@ -152,6 +154,16 @@ class World:
         for cam in self.cameras.values():
             cam.reset(np.random.default_rng(rng.integers(2**63)))
 
+    def rewind_clock(self) -> None:
+        """Set the time back to zero where the physics stands (after a scene has settled
+        before its episode): the arm's command filter restarts at the measured joints."""
+        s = self.arm_state()
+        self.filter.reset(s.q, s.qd)
+        self.data.time = 0.0
+        self.step_count = 0
+        self._tau = 0.0
+        self._commanded = False
+
     def set_ball_state(self, position: np.ndarray, velocity: np.ndarray) -> None:
         """Place the ball (world frame, m and m/s), without spin."""
         if self.ball_body < 0:
@@ -162,9 +174,16 @@ class World:
         self.data.qvel[self._ball_d + 3 : self._ball_d + 6] = 0.0
         mujoco.mj_forward(self.model, self.data)
 
+    def attach_hand(self, hand) -> None:
+        """Drive a hand through ``hand`` (a :class:`~vismanip.sim.franka_hand.HandController`):
+        it takes ``JointCommand.gripper`` / ``grip_force_n`` and reports in ``ArmState.hand``."""
+        self.hand = hand
+
     def arm_state(self) -> ArmState:
-        """Measured joint positions and velocities (what the robot's encoders report)."""
-        return ArmState(t_s=self.time, q=self.data.qpos[self._qadr].copy(), qd=self.data.qvel[self._dadr].copy())
+        """Measured joint positions and velocities (what the robot's encoders report), and the
+        hand's measurements where a hand is attached."""
+        hand = self.hand.state(self.data) if self.hand is not None else None
+        return ArmState(t_s=self.time, q=self.data.qpos[self._qadr].copy(), qd=self.data.qvel[self._dadr].copy(), hand=hand)
 
     def ball_state(self) -> tuple[np.ndarray, np.ndarray]:
         """True ball position (3,) and linear velocity (3,) in the world, m and m/s."""
@@ -207,9 +226,13 @@ class World:
             v = getattr(cmd, name)
             if v is not None and np.shape(v) != (n,):
                 raise ValueError(f"JointCommand.{name}: expected {n} values for {self.robot.name}, got shape {np.shape(v)}")
-        if cmd.gripper is not None:
-            if not 0.0 <= cmd.gripper <= 1.0:
-                raise ValueError(f"JointCommand.gripper: expected an opening in [0, 1], got {cmd.gripper!r}")
+        if cmd.gripper is not None and not 0.0 <= cmd.gripper <= 1.0:
+            raise ValueError(f"JointCommand.gripper: expected an opening in [0, 1], got {cmd.gripper!r}")
+        if self.hand is not None:
+            self.hand.command(cmd.gripper, cmd.grip_force_n)
+        elif cmd.grip_force_n is not None:
+            raise ValueError("JointCommand.grip_force_n: this arm has no force-controlled hand")
+        elif cmd.gripper is not None:
             if self.gripper_actuator < 0:
                 raise ValueError("JointCommand.gripper: this arm has no gripper")
             lo, hi = self.model.actuator_ctrlrange[self.gripper_actuator]
@@ -240,6 +263,8 @@ class World:
             qd = d.qvel[self._dadr]
             tau = self.drive.torque(self._M[self._ix], d.qfrc_bias[self._dadr], q, qd, q_ref, qd_ref, qdd_ref)
         d.ctrl[self._act] = tau
+        if self.hand is not None:
+            self.hand.apply(d, self.dt)
         if self.ball_body >= 0:
             v = d.qvel[self._ball_d : self._ball_d + 3]
             d.xfrc_applied[self.ball_body, :3] = -self._drag_factor * np.linalg.norm(v) * v

@@ -24,6 +24,7 @@ SKILLS: dict[str, tuple[str, str, str]] = {
     "toss-detector": ("toss", "TossDetector", "toss: cup from its box in the RGB image and its size (report eqs. 11-12)"),
     "toss-pointcloud": ("toss", "TossPointCloud", "toss: cup pose from the RGB-D point cloud, FPFH + RANSAC + ICP (report sec. II.5)"),
     "toss-dragfree": ("toss", "TossDragFree", "toss: markers and the drag-free release of report III.6.1"),
+    "grasp-oracle": ("grasp", "GraspOracle", "ORACLE (reads the true mesh and pose): upper bound for tabletop grasping"),
 }
 
 

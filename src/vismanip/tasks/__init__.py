@@ -32,6 +32,7 @@ TASK_KINDS: dict[str, str] = {
     "stereo-catch": "vismanip.tasks.stereo_catch:StereoCatchKind",
     "intercept": "vismanip.tasks.intercept:InterceptKind",
     "toss": "vismanip.tasks.toss:TossKind",
+    "grasp": "vismanip.tasks.grasp:GraspKind",
 }
 ENTRY_POINT_GROUP = "vismanip.tasks"
 
