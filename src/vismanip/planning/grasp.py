@@ -86,7 +86,8 @@ def _failed(reason: str, n: int) -> TopGrasp:
                     R_world_tcp=np.full((3, 3), np.nan), width_m=math.nan, score=-math.inf, n_feasible=0, n_candidates=n)
 
 
-def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: JawGeometry) -> tuple[np.ndarray, ...]:
+def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: JawGeometry,
+              obstacles: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """Feasibility, width, asymmetry and contact count of the grasps at ``centres`` (M, 2),
     closing axis at ``yaw``, TCP height ``z`` (module doc, checks 1-3)."""
     d = np.array([math.cos(yaw), math.sin(yaw)])
@@ -107,12 +108,27 @@ def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: J
                   & (np.abs(b) < jaw.pad_width_m / 2.0 + 0.003) & (h > -jaw.pad_height_m / 2.0))
     palm = (np.abs(b) < jaw.palm_half_m[0]) & (np.abs(a) < jaw.palm_half_m[1]) & (h > jaw.palm_below_tcp_m)
     ok = fits & ~finger_col.any(axis=1) & ~palm.any(axis=1)
+    if obstacles is not None and len(obstacles):
+        ok &= _hand_free(obstacles, centres, d, n, z, jaw)
     return ok, a_max - a_min, np.abs(a_max + a_min) / 2.0, count
+
+
+def _hand_free(obstacles: np.ndarray, centres: np.ndarray, d: np.ndarray, n: np.ndarray, z: float, jaw: JawGeometry) -> np.ndarray:
+    """(M,) True where no obstacle point lies in the volume the descending hand sweeps: the
+    open jaw and its fingers from the pads' bottom up, and the palm's footprint above its
+    underside (module doc, checks 2-3 applied to the other objects)."""
+    rel = obstacles[None, :, :2] - centres[:, None, :]
+    a = np.abs(rel @ d)
+    b = np.abs(rel @ n)
+    h = obstacles[None, :, 2] - z
+    jaw_zone = (a < jaw.max_width_m / 2.0 + jaw.finger_thickness_m + jaw.clearance_m) & (b < jaw.pad_width_m / 2.0 + 0.005) & (h > -jaw.pad_height_m / 2.0 - 0.003)
+    palm = (b < jaw.palm_half_m[0] + 0.005) & (a < jaw.palm_half_m[1] + 0.005) & (h > jaw.palm_below_tcp_m - 0.005)
+    return ~(jaw_zone | palm).any(axis=1)
 
 
 def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeometry = JawGeometry(),
                    yaw_step_deg: float = 15.0, grid_step_m: float = 0.01, n_heights: int = 6,
-                   max_points: int = 800) -> TopGrasp:
+                   max_points: int = 800, obstacles_world: np.ndarray | None = None) -> TopGrasp:
     """The best top-down grasp of an object given as surface points (module doc).
 
     Parameters
@@ -124,6 +140,8 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
     grid_step_m : grid of the TCP's horizontal position, m.
     n_heights : TCP heights tried between the lowest allowed and the object's top.
     max_points : the points are subsampled to at most this many.
+    obstacles_world : (K, 3) points of other objects nearby, world, m: the hand's swept volume
+        must stay clear of them.
 
     Examples
     --------
@@ -140,6 +158,14 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
         raise ValueError(f"points_world: expected (N >= 4, 3) finite points in m, got shape {pts.shape}")
     if len(pts) > max_points:
         pts = pts[:: int(math.ceil(len(pts) / max_points))]
+    obs = None
+    if obstacles_world is not None and len(obstacles_world):
+        obs = np.asarray(obstacles_world, dtype=float).reshape(-1, 3)
+        # only what is near enough to matter: within the palm's reach of the object
+        near = np.linalg.norm(obs[:, :2] - pts[:, :2].mean(axis=0), axis=1) < float(np.ptp(pts[:, :2], axis=0).max()) / 2 + 0.16
+        obs = obs[near]
+        if len(obs) > max_points:
+            obs = obs[:: int(math.ceil(len(obs) / max_points))]
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     xs = np.arange(lo[0], hi[0] + 1e-9, grid_step_m)
     ys = np.arange(lo[1], hi[1] + 1e-9, grid_step_m)
@@ -154,7 +180,7 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
     best, n_ok, n_all = None, 0, 0
     for z in heights:
         for yaw in yaws:
-            ok, width, asym, count = _evaluate(pts, centres, float(yaw), float(z), jaw)
+            ok, width, asym, count = _evaluate(pts, centres, float(yaw), float(z), jaw, obs)
             n_all += len(ok)
             n_ok += int(ok.sum())
             if not ok.any():

@@ -126,6 +126,9 @@ def _add_object(spec: mujoco.MjSpec, obj: ObjectModel, index: int) -> None:
     body = spec.worldbody.add_body()
     body.name = obj.body_name
     body.pos = [-10.0 - index, 0.0, _PARK_DEPTH_M]
+    # parked objects float (gravity compensated) until placed; MuJoCo only applies gravcomp
+    # at run time to models that had some at compile time, so every object starts with it
+    body.gravcomp = 1.0
     fj = body.add_freejoint()
     fj.name = f"{obj.body_name}_free"
     vis = body.add_geom()
@@ -160,9 +163,10 @@ def tabletop_hook(objects: Sequence[ObjectModel], table: TableConfig) -> Callabl
     objs = list(objects)
 
     def hook(spec: mujoco.MjSpec) -> None:
-        # stiff resting and grasp contacts: implicit-fast is MuJoCo's recommended integrator for
-        # them (the lab's RK4 is for ballistic flight, which this lab has none of)
-        spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+        # semi-implicit Euler: a quarter of RK4's cost (the lab's RK4 is for ballistic flight, which
+        # this lab has none of); implicit-fast was tried first and blew up objects squeezed in the
+        # hand (3 of the first 12 oracle trials; those trials are stable with Euler and RK4)
+        spec.option.integrator = mujoco.mjtIntegrator.mjINT_EULER
         _add_table(spec.worldbody, table)
         for i, obj in enumerate(objs):
             _add_object(spec, obj, i)

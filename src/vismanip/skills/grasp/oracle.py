@@ -72,7 +72,9 @@ class GraspOracle:
         # the surface the physics collides with: the visual mesh and the convex pieces (which
         # bulge past a concave object's surface)
         pts = np.vstack([target.vertices, *target.parts]) @ T[:3, :3].T + T[:3, 3]
-        grasp = plan_top_grasp(pts, truth.table_height_m, JawGeometry(max_width_m=self.protocol.max_width_m), max_points=2500)
+        others = [np.vstack([o.vertices, *o.parts]) @ To[:3, :3].T + To[:3, 3] for o, To in truth.objects() if o is not target]
+        grasp = plan_top_grasp(pts, truth.table_height_m, JawGeometry(max_width_m=self.protocol.max_width_m), max_points=2500,
+                               obstacles_world=np.vstack(others) if others else None)
         self.plan = {"grasp_found": grasp.success, "grasp_reason": grasp.reason, "width_m": grasp.width_m,
                      "p_tcp_world": grasp.p_world.tolist(), "yaw_rad": grasp.yaw_rad, "feasible": grasp.n_feasible}
         if not grasp.success:
