@@ -25,6 +25,9 @@ SKILLS: dict[str, tuple[str, str, str]] = {
     "toss-pointcloud": ("toss", "TossPointCloud", "toss: cup pose from the RGB-D point cloud, FPFH + RANSAC + ICP (report sec. II.5)"),
     "toss-dragfree": ("toss", "TossDragFree", "toss: markers and the drag-free release of report III.6.1"),
     "grasp-oracle": ("grasp", "GraspOracle", "ORACLE (reads the true mesh and pose): upper bound for tabletop grasping"),
+    "grasp-first-stage": ("grasp.first_stage_skill", "FirstStageSkill", "the first stage alone (papers/001 Sec. II: --set first_stage=panoramic|epipolar|none), then holds"),
+    "grasp-stereo": ("grasp.stereo", "GraspStereo", "papers/001 III-A: a box, sparse stereo model, stereo-VVS translational approach, barrier, force grasp"),
+    "grasp-quadric": ("grasp.quadric", "GraspQuadric", "quadric of the object by active vision (conics, robust LM, next best view), grasp on its minor axis (papers/001 III-B)"),
 }
 
 
