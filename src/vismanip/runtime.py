@@ -132,20 +132,29 @@ class CameraInfo:
     Attributes
     ----------
     name : camera name, as in :attr:`Frame.camera_name`.
-    mount : "hand" (moves with the end effector) or "world" (fixed).
+    mount : "hand" (moves with the end effector), "world" (fixed) or "link1" (turns with the
+        arm's first joint: the panoramic camera of papers/001 Sec. II.A).
     camera : intrinsics as the skill believes them (may be rough for uncalibrated setups).
     rate_hz : nominal frame rate, Hz.
     T_ee_cam : (4, 4) pose of the optical frame in the end-effector frame (hand cameras, from
         hand-eye calibration); None otherwise.
     T_world_cam : (4, 4) pose of a fixed camera if calibrated; None if unknown.
+    panorama : for a panoramic camera, its :class:`vismanip.camera.panorama.PanoramaModel`
+        (pixel <-> azimuth and elevation in its rig frame ``pano``, z up); ``camera`` then only
+        carries the panorama's size. None otherwise.
+    T_link1_cam : (4, 4) pose of a link1-mounted camera's frame (``pano`` for a panorama) in the
+        arm's first link frame (from calibration; world pose = ``T_world_base @
+        link_frames(robot, q)[0] @ T_link1_cam``); None otherwise.
     """
 
     name: str
-    mount: Literal["hand", "world"]
+    mount: Literal["hand", "world", "link1"]
     camera: PinholeCamera
     rate_hz: float
     T_ee_cam: np.ndarray | None = None
     T_world_cam: np.ndarray | None = None
+    panorama: Any = None
+    T_link1_cam: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

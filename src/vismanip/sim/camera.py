@@ -137,23 +137,31 @@ class SimCamera:
             if not hits:
                 continue
             need_depth = self.cfg.depth and step == p.depth_step and p.depth is None
-            rgb, depth = renderer.render(data, self.cfg.name, self.cfg.width, self.cfg.height, depth=need_depth)
+            rgb, depth = self._render(data, renderer, need_depth)
             for _ in hits:
                 p.acc = rgb.astype(np.float32) if p.acc is None else p.acc + rgb
                 p.n += 1
             if need_depth:
                 p.depth = depth
             if step == p.depth_step and p.T_world_cam is None:
-                cid = mujoco.mj_name2id(data.model, mujoco.mjtObj.mjOBJ_CAMERA, self.cfg.name)
-                T = np.eye(4)
-                T[:3, :3] = data.cam_xmat[cid].reshape(3, 3)
-                T[:3, 3] = data.cam_xpos[cid]
-                p.T_world_cam = T @ T_MJCAM_CAM
+                p.T_world_cam = self._pose_now(data)
             if p.n >= len(p.render_steps):
                 self.pending.remove(p)
                 out.append(self._finish(p, data))
                 self._schedule_next()
         return out
+
+    def _render(self, data, renderer, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """The image (and depth) of this camera at the state in ``data`` (a panorama overrides it)."""
+        return renderer.render(data, self.cfg.name, self.cfg.width, self.cfg.height, depth=depth)
+
+    def _pose_now(self, data) -> np.ndarray:
+        """True pose (4, 4) of the optical frame in the world now (for the bench's camera path)."""
+        cid = mujoco.mj_name2id(data.model, mujoco.mjtObj.mjOBJ_CAMERA, self.cfg.name)
+        T = np.eye(4)
+        T[:3, :3] = data.cam_xmat[cid].reshape(3, 3)
+        T[:3, 3] = data.cam_xpos[cid]
+        return T @ T_MJCAM_CAM
 
     def _finish(self, p: _Pending, data) -> Frame:
         c = self.cfg

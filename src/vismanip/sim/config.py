@@ -151,7 +151,14 @@ class CameraConfig:
     """A simulated camera.
 
     name : camera name (as the skill sees it in ``Frame.camera_name``).
-    mount : "hand" (fixed to the end effector) or "world" (fixed in the lab).
+    mount : "hand" (fixed to the end effector), "world" (fixed in the lab) or "link1" (on the
+        arm's first link: it turns with joint 1; only for ``kind = "panorama"``).
+    kind : "pinhole" (one rendered view) or "panorama": ``n_views`` pinhole views of
+        ``width`` x ``height`` and ``fovy_deg`` around a shared optical centre, stitched into one
+        cylindrical panorama (:mod:`vismanip.sim.panorama_camera`, papers/001 Sec. II.A's
+        omnidirectional camera); ``position_m`` / ``rpy_deg`` then place the rig frame ``pano``
+        (z = the vertical axis) in the link1 frame.
+    n_views : (panorama) number of views, yawed by 2 pi / n_views.
     width, height : resolution, px.
     fovy_deg : vertical field of view, degrees (MuJoCo intrinsics, principal point at the
         image centre); ignored when ``fx`` is given.
@@ -174,7 +181,9 @@ class CameraConfig:
     """
 
     name: str = "hand"
-    mount: Literal["hand", "world"] = "hand"
+    mount: Literal["hand", "world", "link1"] = "hand"
+    kind: Literal["pinhole", "panorama"] = "pinhole"
+    n_views: int = 6
     width: int = 640
     height: int = 480
     fovy_deg: float = 60.0
@@ -199,7 +208,16 @@ class CameraConfig:
 
     def __post_init__(self) -> None:
         w = f"cameras[{self.name}]"
-        check_choice(f"{w}.mount", self.mount, ("hand", "world"))
+        check_choice(f"{w}.mount", self.mount, ("hand", "world", "link1"))
+        check_choice(f"{w}.kind", self.kind, ("pinhole", "panorama"))
+        if (self.kind == "panorama") != (self.mount == "link1"):
+            raise ConfigError(f"{w}.mount: a panorama rides on the first link (mount = 'link1') and only a "
+                              f"panorama does, got kind = {self.kind!r} with mount = {self.mount!r}")
+        if self.kind == "panorama":
+            if not isinstance(self.n_views, int) or not 3 <= self.n_views <= 24:
+                raise ConfigError(f"{w}.n_views: expected an integer in [3, 24], got {self.n_views!r}")
+            if self.depth or self.exposure_s > 0:
+                raise ConfigError(f"{w}: a panorama has no depth image and no exposure blur (set depth = false, exposure_s = 0)")
         for attr in ("width", "height"):
             v = getattr(self, attr)
             if not isinstance(v, int) or not 8 <= v <= 4096:
@@ -219,8 +237,8 @@ class CameraConfig:
         check_vector(f"{w}.position_m", self.position_m, 3)
         if self.look_at_m is not None:
             check_vector(f"{w}.look_at_m", self.look_at_m, 3)
-            if self.mount == "hand":
-                raise ConfigError(f"{w}.look_at_m: only for world cameras; use rpy_deg for a hand camera")
+            if self.mount != "world":
+                raise ConfigError(f"{w}.look_at_m: only for world cameras; use rpy_deg for a {self.mount} camera")
         check_vector(f"{w}.rpy_deg", self.rpy_deg, 3)
         check_nonnegative(f"{w}.start_s", self.start_s)
         if self.fx < 0 or self.fy < 0:

@@ -78,6 +78,7 @@ class LabScene:
     joint_names: list[str]
     link_body_names: list[str]
     spec: mujoco.MjSpec | None = None
+    T_link1_cams: dict[str, np.ndarray] = field(default_factory=dict)  # link1-mounted (panorama) rigs
 
 
 def cup_tool_info(cup: CupConfig) -> tuple[np.ndarray, ToolInfo]:
@@ -392,20 +393,27 @@ def _add_tool_mass(last, parts: SceneParts, T_ee_tool: np.ndarray | None) -> Non
         last.inertia = np.asarray(last.inertia) + m_tool * 0.04**2
 
 
-def _add_cameras(world, last, parts: SceneParts) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-    """The configured cameras, on the last link ("hand") or in the world; returns
-    (T_ee_cams, T_world_cams) keyed by camera name."""
+def _add_cameras(world, last, parts: SceneParts, link1=None) -> tuple[dict[str, np.ndarray], ...]:
+    """The configured cameras, on the last link ("hand"), in the world, or on the first link
+    ("link1": a panorama rig, its N views added by :func:`vismanip.sim.panorama_camera.add_rig_views`);
+    returns (T_ee_cams, T_world_cams, T_link1_cams) keyed by camera name."""
     T_ee_cams: dict[str, np.ndarray] = {}
     T_world_cams: dict[str, np.ndarray] = {}
+    T_link1_cams: dict[str, np.ndarray] = {}
     for cam in parts.cameras:
         T = camera_mount_T(cam)
         if cam.mount == "hand":
             _add_camera(last, cam, parts.robot.T_last_ee @ T)
             T_ee_cams[cam.name] = T
+        elif cam.mount == "link1":
+            from .panorama_camera import add_rig_views
+
+            add_rig_views(link1, cam, T, _add_camera)
+            T_link1_cams[cam.name] = T
         else:
             _add_camera(world, cam, T)
             T_world_cams[cam.name] = T
-    return T_ee_cams, T_world_cams
+    return T_ee_cams, T_world_cams, T_link1_cams
 
 
 def _add_observer(world, parts: SceneParts) -> None:
@@ -466,7 +474,8 @@ def build_scene(parts: SceneParts) -> LabScene:
     world = spec.worldbody
     arm = _add_arm(world, parts.robot, parts.robot_config)
     T_ee_tool = _add_tool(arm.last, parts)
-    T_ee_cams, T_world_cams = _add_cameras(world, arm.last, parts)
+    link1 = spec.body(arm.link_body_names[0]) if arm.link_body_names else None
+    T_ee_cams, T_world_cams, T_link1_cams = _add_cameras(world, arm.last, parts, link1)
     _add_observer(world, parts)
     if parts.ball is not None:
         _add_ball(world, parts.ball)
@@ -485,6 +494,7 @@ def build_scene(parts: SceneParts) -> LabScene:
         joint_names=parts.robot.joint_names,
         link_body_names=arm.link_body_names,
         spec=spec,
+        T_link1_cams=T_link1_cams,
     )
 
 

@@ -33,8 +33,9 @@ class SimulatedUser:
     sigma_px : click noise, px.
     box_margin_px : how far outside the object a box corner lands on average, px.
     min_pixels : fewer visible pixels than this and the person sees nothing to click.
-    views : optional camera name -> function(world) giving (H, W) body ids for composite views
-        (the panorama), used instead of the renderer for those names.
+    views : optional camera name -> function(world) giving (H, W) body ids for composite views,
+        used instead of the renderer for those names. A world camera with a ``segmentation(world)``
+        method (:class:`vismanip.sim.panorama_camera.PanoramaCamera`) is used without one.
     """
 
     def __init__(self, world, target_body: int, rng: np.random.Generator, sigma_px: float = 2.0,
@@ -50,8 +51,11 @@ class SimulatedUser:
 
     def visible_mask(self, camera_name: str, width: int, height: int) -> np.ndarray:
         """(H, W) bool: where the target is seen in ``camera_name`` now."""
+        cam = getattr(self.world, "cameras", {}).get(camera_name)
         if camera_name in self.views:
             seg = self.views[camera_name](self.world)
+        elif hasattr(cam, "segmentation"):  # a composite camera (the panorama) stitches its own
+            seg = cam.segmentation(self.world)
         else:
             seg = self.world.renderer.render_segmentation(self.world.data, camera_name, width, height)
         return seg == self.target_body

@@ -89,6 +89,12 @@ class World:
             self._drag_factor = 0.5 * b.air_density * b.drag_coefficient * math.pi * b.radius_m**2
         self.cameras: dict[str, SimCamera] = {}
         for cfg in parts.cameras:
+            if cfg.kind == "panorama":  # the omnidirectional camera on link1 (sim/panorama_camera.py)
+                from .panorama_camera import PanoramaCamera
+
+                self.cameras[cfg.name] = PanoramaCamera(cfg, self.dt, self.scene.T_link1_cams[cfg.name],
+                                                        self.scene.link_body_names[0])
+                continue
             self.cameras[cfg.name] = SimCamera(
                 cfg,
                 self.dt,

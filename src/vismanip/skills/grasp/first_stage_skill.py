@@ -1,0 +1,70 @@
+"""``grasp-first-stage``: the first stage of a grasp alone (papers/001 Sec. II), then hold.
+
+Runs the configured first stage (``--set first_stage=panoramic|epipolar|none``,
+:mod:`vismanip.skills.grasp.first_stage`) and holds the arm where it ended. The grasp task scores
+it by ``first_stage_in_view`` (the target entirely inside the eye-in-hand view when the stage
+ends: ``ReportKey.FIRST_STAGE_END_S``, reported only on success; a failure sets
+``ReportKey.FAILURE_REASON``). Use the scenario ``tabletop-first-stage`` (short episodes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ...config import check_choice
+from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
+from ..options import apply_options
+from .first_stage import FIRST_STAGES, make_first_stage
+
+__all__ = ["FirstStageSkill", "FirstStageSkillConfig"]
+
+
+@dataclass(frozen=True)
+class FirstStageSkillConfig:
+    """Options of ``grasp-first-stage``: ``first_stage`` (one of ``FIRST_STAGES``)."""
+
+    first_stage: str = "epipolar"
+
+    def __post_init__(self) -> None:
+        check_choice("FirstStageSkillConfig.first_stage", self.first_stage, sorted(FIRST_STAGES))
+
+
+class FirstStageSkill:
+    """Skill ``grasp-first-stage`` (module doc)."""
+
+    name: ClassVar[str] = "grasp-first-stage"
+    uses_truth: ClassVar[bool] = False
+
+    def __init__(self, config: FirstStageSkillConfig | None = None, **overrides: Any) -> None:
+        self.config = apply_options(self.name, config or FirstStageSkillConfig(), overrides)
+
+    def reset(self, context: SkillContext) -> None:
+        self.stage = make_first_stage(self.config.first_stage)
+        self.stage.reset(context)
+        self.q_hold: np.ndarray | None = None
+
+    def step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
+        if self.stage.result is None:
+            cmd = self.stage.step(state, frames)
+            if self.stage.result is not None and cmd.q is not None:
+                self.q_hold = np.asarray(cmd.q, dtype=float).copy()
+            return cmd
+        q = self.q_hold if self.q_hold is not None else state.q
+        return JointCommand(q=q, qd=np.zeros_like(q))
+
+    def report(self) -> dict[str, Any]:
+        r = self.stage.result
+        out: dict[str, Any] = {"first_stage": self.config.first_stage}
+        if r is None:
+            out[ReportKey.FAILURE_REASON] = "the first stage did not end"
+            return out
+        out["first_stage_result"] = r.as_dict()
+        if r.success:
+            out[ReportKey.FIRST_STAGE_END_S] = r.t_end_s
+        else:
+            out[ReportKey.FAILURE_REASON] = r.reason
+        return out
