@@ -110,6 +110,8 @@ class GraspQuadricConfig:
     min_height_m : lowest camera height above the table, m.
     settle_s : wait after a view's motion before its frame is used, s.
     clearance_m : approach height above the object's estimated top, m.
+    face_fraction : where the faces of a box-like object lie, as a fraction of its ellipsoid's
+        semi-axes (the jaw's width check).
     grasp_above_centre : the grasp height above the quadric's centre, as a fraction of its
         vertical semi-extent.
     descent_speed_mps : speed of the straight descent to the grasp, m/s.
@@ -127,6 +129,7 @@ class GraspQuadricConfig:
     settle_s: float = 0.25
     clearance_m: float = 0.08
     grasp_above_centre: float = 0.35
+    face_fraction: float = 0.82
     descent_speed_mps: float = 0.08
     move_scale: float = 0.5
 
@@ -512,7 +515,11 @@ class GraspQuadric:
 
     def _plan_grasp(self, state: ArmState) -> None:
         e = self.fit.ellipsoid
-        grasp = quadric_top_grasp(e.centre, e.R_world_quadric, e.semi_axes, self.table_z, self.jaw)
+        # the ellipsoid fitted to a box's or a cylinder's silhouettes passes outside its faces: on
+        # the YCB references the faces lie at about 0.8 of the semi-axes (mustard: 0.76, 0.82), so
+        # the jaw is checked against the shrunk ellipsoid (a field choice; the paper grasps its
+        # roughly convex objects at the quadric's frame without a width check)
+        grasp = quadric_top_grasp(e.centre, e.R_world_quadric, self.config.face_fraction * e.semi_axes, self.table_z, self.jaw)
         kind = "axes"
         if not grasp.success:
             grasp, kind = rim_grasp(e, self.table_z, self.jaw), "rim"
