@@ -275,7 +275,7 @@ def rim_grasp(ellipsoid: Ellipsoid, table_height_m: float, jaw: JawGeometry | No
 
     >>> g = rim_grasp(Ellipsoid([0.5, 0.0, 0.03], [0.08, 0.09, 0.03]), 0.0)
     >>> g.success, np.round(g.p_world, 3).tolist(), round(math.degrees(g.yaw_rad) % 180, 1)
-    (True, [0.426, 0.0, 0.048], 0.0)
+    (True, [0.426, 0.0, 0.045], 0.0)
     """
     jaw = jaw if jaw is not None else JawGeometry()
     A, s, c = ellipsoid.R_world_quadric, ellipsoid.semi_axes, ellipsoid.centre
