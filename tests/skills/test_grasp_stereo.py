@@ -1,0 +1,96 @@
+"""grasp-stereo (papers/001 Sec. III-A): the helpers, the options, and one lab episode."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from vismanip.skills.grasp.stereo import (
+    GraspStereo,
+    GraspStereoConfig,
+    box_from_clicks,
+    clear_yaw,
+    model_yaw,
+)
+
+
+def test_box_from_clicks_orders_corners_and_checks_shape():
+    assert box_from_clicks(np.array([[10.0, 50], [5, 20]])).tolist() == [5.0, 20.0, 10.0, 50.0]
+    with pytest.raises(ValueError, match=r"clicks: expected two corners \(2, 2\) px, got shape \(1, 2\)"):
+        box_from_clicks(np.zeros((1, 2)))
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, -1.2, 1.5])
+def test_model_yaw_closes_across_the_narrow_axis(angle):
+    rng = np.random.default_rng(3)
+    local = np.c_[rng.uniform(-0.08, 0.08, 400), rng.uniform(-0.03, 0.03, 400), rng.uniform(0, 0.2, 400)]
+    c, s = math.cos(angle), math.sin(angle)
+    p = local @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]).T
+    yaw, sd = model_yaw(p)
+    narrow = angle + math.pi / 2  # the local y axis, the box's narrow side
+    assert abs(math.sin(yaw - narrow)) < 0.05
+    assert sd[0] > 2 * sd[1]
+    assert -math.pi / 2 < yaw <= math.pi / 2
+    with pytest.raises(ValueError, match=r"points_world: expected \(N >= 3, 3\) points"):
+        model_yaw(np.zeros((2, 3)))
+
+
+def test_clear_yaw_turns_the_fingers_away_from_a_tall_neighbour():
+    rng = np.random.default_rng(0)
+    # a tall neighbour 5.5 cm away along +x, a low one (below the pads) along +y
+    tall = np.c_[rng.uniform(0.05, 0.06, 100), rng.uniform(-0.01, 0.01, 100), rng.uniform(0.24, 0.34, 100)]
+    low = np.c_[rng.uniform(-0.01, 0.01, 100), rng.uniform(0.05, 0.06, 100), rng.uniform(0.0, 0.1, 100)]
+    yaw, counts = clear_yaw(np.vstack([tall, low]), np.zeros(2), 0.25, np.array([0.0, math.pi / 2]))
+    assert yaw == pytest.approx(math.pi / 2)
+    assert counts.tolist() == [100, 0]
+
+
+def test_options_are_checked():
+    with pytest.raises(ValueError, match="GraspStereoConfig.gain"):
+        GraspStereoConfig(gain=0.0)
+    with pytest.raises(ValueError, match="GraspStereoConfig.extra_travel_m"):
+        GraspStereoConfig(extra_travel_m=0.1)
+    with pytest.raises(ValueError, match="grasp-stereo: unknown option 'gian'"):
+        GraspStereo(gian=1.0)
+
+
+def test_first_stage_is_validated_at_reset():
+    skill = GraspStereo(first_stage="teleport")  # constructs: the stages that exist are checked at reset
+    with pytest.raises(ValueError, match=r"first_stage: expected one of \[.*'none'.*\], got 'teleport'"):
+        skill.reset(None)
+
+
+@pytest.mark.sim
+@pytest.mark.slow
+def test_lab_episode_reaches_the_barrier_and_lifts():
+    """A soup can alone in the middle with two low neighbours far off: the box, the model (tens
+    of points), the approach's error decreasing, the barrier, the closing and the lift."""
+    from vismanip.bench.campaign import build_world
+    from vismanip.bench.scenario import load_scenario, task_kind
+    from vismanip.sim.runner import run_episode
+    from vismanip.sim.tabletop import Placement
+    from vismanip.tasks.grasp import GraspTask, object_library, options_of
+
+    sc = load_scenario("tabletop-textured")
+    opts = options_of(sc)
+    lib = object_library(opts)
+    placement = Placement(names=("005_tomato_soup_can", "024_bowl", "004_sugar_box"),
+                          poses=((0.50, 0.05, 0.3), (0.45, -0.27, 0.0), (0.64, 0.27, 1.0)), target="005_tomato_soup_can")
+    task = GraspTask(opts, lib, placement, opts.hand_camera, opts.wide_camera)
+    task.duration_s = 10.5  # through the start of the lift; the full protocol (hold, shake) takes 17 s
+    world = build_world(sc)
+    try:
+        ep = run_episode(world, GraspStereo(first_stage="none"), task, rng=np.random.default_rng(5),
+                         q0=np.asarray(sc.robot.q_start, float), extras=task_kind(sc).skill_extras(sc, task))
+    finally:
+        world.close()
+    r = ep.skill_report
+    assert "failure_reason" not in r, r.get("failure_reason")
+    assert r["first_stage_end_s"] is not None
+    assert r["model_points"] >= 20
+    err = np.array([e[1] for e in r["approach_error"]])
+    assert err[0] > 0.1 and err[-1] < 0.005  # from ~16 cm to the 4 mm tolerance
+    assert r["t_barrier_s"] is not None
+    assert ep.metrics["lift_max_m"] > 0.05
