@@ -152,3 +152,34 @@ def _toss_rows(t: Table, per_trial: list[dict[str, Any]]) -> None:
     if any(m.get("pose_position_error_mm") is not None for m in ms):
         t.add_row("cup pose error: position", stats("pose_position_error_mm", "mm"))
         t.add_row("cup pose error: axis", stats("pose_axis_error_deg", "deg"))
+
+
+def add_object_options(parser) -> None:
+    """``--object PATH`` (repeatable) with its optional ``--texture`` and ``--mass`` (grasp scenarios)."""
+    parser.add_argument(
+        "--object", action="append", default=[], metavar="PATH",
+        help="(grasp scenarios) a mesh of your own, OBJ or STL in metres (repeatable): each trial's target is "
+        "one of these; convex collision parts are made by CoACD and cached",
+    )
+    parser.add_argument("--texture", action="append", default=[], metavar="PNG",
+                        help="a texture for the i-th --object (an OBJ with texture coordinates); repeat in the same order")
+    parser.add_argument("--mass", action="append", default=[], type=float, metavar="KG",
+                        help="the mass of the i-th --object, kg (default: its hull volume x 400 kg/m^3)")
+
+
+def scenario_with_objects(scenario, args):
+    """``scenario`` with the ``--object`` meshes added to a grasp scenario's library as the targets."""
+    paths = list(getattr(args, "object", []) or [])
+    if not paths:
+        if getattr(args, "texture", None) or getattr(args, "mass", None):
+            raise ValueError("--texture/--mass: give them after an --object PATH")
+        return scenario
+    if scenario.task != "grasp":
+        raise ValueError(f"--object: only grasp scenarios (task = 'grasp') take objects; {scenario.name!r} is a {scenario.task!r} scenario")
+    if len(args.texture) > len(paths) or len(args.mass) > len(paths):
+        raise ValueError(f"--texture/--mass: {len(args.texture)} textures and {len(args.mass)} masses for {len(paths)} objects")
+    from ..tasks.grasp import with_objects
+
+    objects = [{"path": str(p), **({"texture": str(args.texture[i])} if i < len(args.texture) else {}),
+                **({"mass_kg": float(args.mass[i])} if i < len(args.mass) else {})} for i, p in enumerate(paths)]
+    return with_objects(scenario, objects)

@@ -19,7 +19,7 @@ import os
 
 from ..bench.scenario import load_scenario, scenario_names
 from ..skills import SKILLS, skill_names
-from ._common import campaign_with_progress, console, parse_options, summary_table, write_json
+from ._common import add_object_options, campaign_with_progress, console, parse_options, scenario_with_objects, summary_table, write_json
 
 NAME = "bench"
 HELP = "run a campaign of one skill on a scenario and report success rates"
@@ -48,10 +48,11 @@ def register(parser: argparse.ArgumentParser) -> None:
         "values are JSON (numbers, true/false) or strings",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_object_options(parser)
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = scenario_with_objects(load_scenario(args.scenario), args)
     skill = args.skill or scenario.default_skill
     if skill not in SKILLS:
         console.print(f"[red]unknown skill {skill!r}[/]; available: {', '.join(skill_names())}")

@@ -7,7 +7,9 @@ face), no wider than the open jaw less a clearance on each side; (2) the fingers
 full opening are free of points from the pads' bottom up, so the open fingers come down past
 the object; (3) the palm's footprint is free of points above the palm's underside; (4) the pads
 stay above the table. Among those it prefers a centre near the points' centroid, a height near
-their mid-height, a symmetric closing and more points between the pads (a larger contact).
+their mid-height, a symmetric closing, a narrow closing (the pads square to the faces, as an
+antipodal grasp is) and more points between the pads (a larger contact); the object must span
+the pads' face across the closing axis (not an edge or a tangent chord, which slip out).
 
 This is the grasp of the ORACLE (on the true mesh) and of skills that have a point model of the
 object; a skill that has a quadric aligns the jaw with the quadric's axes instead (papers/001
@@ -38,6 +40,7 @@ class JawGeometry:
     palm_below_tcp_m : distance from the TCP up to the palm's underside (Franka: 0.045).
     palm_half_m : (x, y) half extents of the palm's footprint.
     table_clearance_m : pads' lowest edge above the table.
+    max_face_slope : tangent of the largest angle between a touched face and the pad (25 deg).
     """
 
     max_width_m: float = 0.08
@@ -48,6 +51,7 @@ class JawGeometry:
     palm_below_tcp_m: float = 0.045
     palm_half_m: tuple[float, float] = (0.03, 0.105)
     table_clearance_m: float = 0.006
+    max_face_slope: float = 0.47
 
 
 @dataclass(frozen=True)
@@ -81,6 +85,45 @@ def tcp_rotation(yaw_rad: float) -> np.ndarray:
     return np.column_stack([x, y, z])
 
 
+def fill_convex(parts, step_m: float = 0.005) -> np.ndarray:
+    """Points filling convex pieces (each a (P, 3) vertex array) on a grid of ``step_m``, with
+    their vertices: surface points alone cannot tell a solid box from a thin wall, which the
+    jaw could close on.
+
+    >>> cube = np.array([[x, y, z] for x in (0, .02) for y in (0, .02) for z in (0, .02)], float)
+    >>> len(fill_convex([cube], 0.005)) > 8
+    True
+    """
+    from scipy.spatial import Delaunay
+
+    out = []
+    for part in parts:
+        part = np.asarray(part, dtype=float)
+        lo, hi = part.min(axis=0), part.max(axis=0)
+        axes = [np.arange(lo[k] + step_m / 2, hi[k], step_m) for k in range(3)]
+        out.append(part)
+        if min(len(a) for a in axes) == 0:
+            continue
+        grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(3, -1).T
+        try:
+            inside = Delaunay(part).find_simplex(grid) >= 0
+        except Exception:  # noqa: BLE001 - a flat piece (qhull cannot triangulate it): its vertices only
+            continue
+        out.append(grid[inside])
+    return np.vstack(out) if out else np.zeros((0, 3))
+
+
+def _voxel_subsample(pts: np.ndarray, max_points: int, voxel_m: float = 0.003) -> np.ndarray:
+    """One point per voxel, the voxel doubled until at most ``max_points`` remain (a stride
+    would leave holes in the occupancy the checks rely on)."""
+    while len(pts) > max_points:
+        _, keep = np.unique(np.floor(pts / voxel_m).astype(np.int64), axis=0, return_index=True)
+        if len(keep) <= max_points:
+            return pts[np.sort(keep)]
+        voxel_m *= 1.5
+    return pts
+
+
 def _failed(reason: str, n: int) -> TopGrasp:
     return TopGrasp(success=False, reason=reason, p_world=np.full(3, np.nan), yaw_rad=math.nan,
                     R_world_tcp=np.full((3, 3), np.nan), width_m=math.nan, score=-math.inf, n_feasible=0, n_candidates=n)
@@ -103,7 +146,25 @@ def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: J
     with np.errstate(all="ignore"):
         a_max = np.nanmax(np.where(count[:, None] > 0, a_in, 0.0), axis=1)
         a_min = np.nanmin(np.where(count[:, None] > 0, a_in, 0.0), axis=1)
-    fits = (count >= 3) & (np.maximum(np.abs(a_max), np.abs(a_min)) < half_open - jaw.clearance_m)
+    # the pads' whole face bears on the object: it spans the face across the closing axis (an
+    # edge or a tangent chord of a round object would slip out of the jaw)
+    b_in = np.where(between, b, np.nan)
+    with np.errstate(all="ignore"):
+        b_lo = np.nanmin(np.where(count[:, None] > 0, b_in, 0.0), axis=1)
+        b_hi = np.nanmax(np.where(count[:, None] > 0, b_in, 0.0), axis=1)
+    spans = (b_lo < -0.3 * jaw.pad_width_m) & (b_hi > 0.3 * jaw.pad_width_m)
+    # and bears squarely (antipodal): the object's extreme along the closing axis is about the
+    # same on both halves of each pad's face, i.e. the faces the pads touch are square to the
+    # axis within ``max_face_slope`` (a corner cut across has faces at an angle and squeezes out)
+    ext = []
+    for side in (b < 0, b >= 0):
+        sel = between & side
+        ext.append((np.where(sel, a, -np.inf).max(axis=1), np.where(sel, a, np.inf).min(axis=1)))
+    with np.errstate(invalid="ignore"):  # a half with no point: inf - inf, not square
+        slope_hi = np.abs(ext[1][0] - ext[0][0]) / (jaw.pad_width_m / 2.0)
+        slope_lo = np.abs(ext[1][1] - ext[0][1]) / (jaw.pad_width_m / 2.0)
+        spans &= (slope_hi < jaw.max_face_slope) & (slope_lo < jaw.max_face_slope)
+    fits = (count >= 3) & spans & (np.maximum(np.abs(a_max), np.abs(a_min)) < half_open - jaw.clearance_m)
     finger_col = ((np.abs(a) >= half_open) & (np.abs(a) < half_open + jaw.finger_thickness_m)
                   & (np.abs(b) < jaw.pad_width_m / 2.0 + 0.003) & (h > -jaw.pad_height_m / 2.0))
     palm = (np.abs(b) < jaw.palm_half_m[0]) & (np.abs(a) < jaw.palm_half_m[1]) & (h > jaw.palm_below_tcp_m)
@@ -128,7 +189,7 @@ def _hand_free(obstacles: np.ndarray, centres: np.ndarray, d: np.ndarray, n: np.
 
 def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeometry = JawGeometry(),
                    yaw_step_deg: float = 15.0, grid_step_m: float = 0.01, n_heights: int = 6,
-                   max_points: int = 800, obstacles_world: np.ndarray | None = None) -> TopGrasp:
+                   max_points: int = 2500, obstacles_world: np.ndarray | None = None) -> TopGrasp:
     """The best top-down grasp of an object given as surface points (module doc).
 
     Parameters
@@ -139,7 +200,7 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
     yaw_step_deg : yaw grid of the closing axis over [0, 180) deg.
     grid_step_m : grid of the TCP's horizontal position, m.
     n_heights : TCP heights tried between the lowest allowed and the object's top.
-    max_points : the points are subsampled to at most this many.
+    max_points : the points are thinned to at most this many (one per voxel).
     obstacles_world : (K, 3) points of other objects nearby, world, m: the hand's swept volume
         must stay clear of them.
 
@@ -156,16 +217,13 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
     pts = np.asarray(points_world, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 3 or len(pts) < 4 or not np.all(np.isfinite(pts)):
         raise ValueError(f"points_world: expected (N >= 4, 3) finite points in m, got shape {pts.shape}")
-    if len(pts) > max_points:
-        pts = pts[:: int(math.ceil(len(pts) / max_points))]
+    pts = _voxel_subsample(pts, max_points)
     obs = None
     if obstacles_world is not None and len(obstacles_world):
         obs = np.asarray(obstacles_world, dtype=float).reshape(-1, 3)
         # only what is near enough to matter: within the palm's reach of the object
         near = np.linalg.norm(obs[:, :2] - pts[:, :2].mean(axis=0), axis=1) < float(np.ptp(pts[:, :2], axis=0).max()) / 2 + 0.16
-        obs = obs[near]
-        if len(obs) > max_points:
-            obs = obs[:: int(math.ceil(len(obs) / max_points))]
+        obs = _voxel_subsample(obs[near], max_points)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     xs = np.arange(lo[0], hi[0] + 1e-9, grid_step_m)
     ys = np.arange(lo[1], hi[1] + 1e-9, grid_step_m)
@@ -186,7 +244,7 @@ def plan_top_grasp(points_world: np.ndarray, table_height_m: float, jaw: JawGeom
             if not ok.any():
                 continue
             score = (-np.linalg.norm(centres - c0, axis=1) / size - 0.5 * abs(z - z_mid) / max(hi[2] - lo[2], 1e-3)
-                     - 2.0 * asym / jaw.max_width_m + 0.2 * np.minimum(count, 50) / 50.0)
+                     - 2.0 * asym / jaw.max_width_m - 0.5 * width / jaw.max_width_m + 0.2 * np.minimum(count, 50) / 50.0)
             score = np.where(ok, score, -np.inf)
             k = int(np.argmax(score))
             if best is None or score[k] > best[0]:

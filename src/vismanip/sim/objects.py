@@ -235,6 +235,22 @@ def _convex_parts(vertices: np.ndarray, faces: np.ndarray, key: str, threshold: 
     return out
 
 
+def _rest_on_table(mesh, v: np.ndarray) -> np.ndarray:
+    """The vertices turned to the mesh's most probable stable pose on a plane (trimesh's
+    quasi-static analysis of the convex hull), centred over the origin with the lowest point
+    at z = 0: a user's file can come in any frame (a CAD origin, lying on its side)."""
+    import trimesh
+
+    try:
+        transforms, probs = trimesh.poses.compute_stable_poses(trimesh.Trimesh(v, mesh.faces, process=False), n_samples=1)
+        T = transforms[int(np.argmax(probs))] if len(probs) else np.eye(4)
+    except Exception:  # noqa: BLE001 - degenerate hulls: keep the file's orientation
+        T = np.eye(4)
+    w = v @ T[:3, :3].T
+    lo, hi = w.min(axis=0), w.max(axis=0)
+    return w - np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, lo[2]])
+
+
 def load_mesh_object(
     path: str | os.PathLike,
     texture: str | os.PathLike | None = None,
@@ -246,8 +262,8 @@ def load_mesh_object(
 
     Parameters
     ----------
-    path : the mesh. Its frame is the object frame: it is stood on the table with the mesh's
-        lowest point on the surface, about its z axis.
+    path : the mesh. It is turned to its most probable stable pose and centred (the object
+        frame: z up, the footprint's centre on the axis, the lowest point at z = 0).
     texture : a PNG for an OBJ with texture coordinates (None: plain grey).
     mass_kg : the object's mass, kg (None: the convex hull's volume times
         :data:`DEFAULT_DENSITY_KG_M3`).
@@ -272,6 +288,7 @@ def load_mesh_object(
     extent = float(np.ptp(v, axis=0).max())
     if not 0.01 <= extent <= 1.0:
         raise ValueError(f"--object: the mesh {str(p)!r} is {extent:.3g} across; expected metres (0.01-1 m)")
+    v = _rest_on_table(mesh, v)
     uv = None
     tex = None
     if texture is not None:
@@ -280,7 +297,7 @@ def load_mesh_object(
             raise ValueError(f"--texture: the mesh {str(p)!r} has no per-vertex texture coordinates")
         uv = np.asarray(visual_uv, dtype=float)
         tex = _read_png(Path(texture))
-    key = hashlib.sha1(p.read_bytes()).hexdigest()[:16]
+    key = hashlib.sha1(p.read_bytes()).hexdigest()[:16] + "r1"  # r1: parts in the resting frame
     parts = _convex_parts(v, f, key, coacd_threshold)
     if mass_kg is None:
         mass_kg = float(trimesh.Trimesh(v, f).convex_hull.volume) * DEFAULT_DENSITY_KG_M3

@@ -180,6 +180,20 @@ def _target_names(opts: GraspOptions, lib: list[ObjectModel]) -> list[str]:
     return names
 
 
+def with_objects(scenario, objects: list[dict[str, Any]]):
+    """A copy of the grasp ``scenario`` whose library has the user's ``objects`` (dicts of
+    :class:`UserObject` fields) and whose targets are those objects."""
+    import dataclasses
+
+    opts = dict(scenario.task_options)
+    opts["objects"] = list(opts.get("objects", [])) + list(objects)
+    opts.pop("targets", None)
+    out = dataclasses.replace(scenario, task_options=opts)
+    options_of(out)  # validates (and names a bad file) now rather than in a worker
+    object_library(options_of(out))
+    return out
+
+
 def options_of(scenario) -> GraspOptions:
     """The validated :class:`GraspOptions` of a "grasp" scenario (cameras and tool checked)."""
     opts = from_dict(GraspOptions, dict(scenario.task_options), "task_options")

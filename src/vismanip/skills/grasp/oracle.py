@@ -17,7 +17,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ...config import check_positive
-from ...planning.grasp import JawGeometry, plan_top_grasp
+from ...planning.grasp import JawGeometry, fill_convex, plan_top_grasp
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ...spatial import make_T
 from ..options import apply_options
@@ -69,11 +69,12 @@ class GraspOracle:
         truth = self.ctx.truth
         target = truth.target
         T = truth.T_world_target()
-        # the surface the physics collides with: the visual mesh and the convex pieces (which
-        # bulge past a concave object's surface)
-        pts = np.vstack([target.vertices, *target.parts]) @ T[:3, :3].T + T[:3, 3]
-        others = [np.vstack([o.vertices, *o.parts]) @ To[:3, :3].T + To[:3, 3] for o, To in truth.objects() if o is not target]
-        grasp = plan_top_grasp(pts, truth.table_height_m, JawGeometry(max_width_m=self.protocol.max_width_m), max_points=2500,
+        # what the physics collides with: the convex pieces (which bulge past a concave object's
+        # surface), filled (a solid, not a shell the jaw could close on), and the visual mesh
+        pts = np.vstack([target.vertices, fill_convex(target.parts, 0.004)]) @ T[:3, :3].T + T[:3, 3]
+        others = [np.vstack([o.vertices, fill_convex(o.parts, 0.008)]) @ To[:3, :3].T + To[:3, 3]
+                  for o, To in truth.objects() if o is not target]
+        grasp = plan_top_grasp(pts, truth.table_height_m, JawGeometry(max_width_m=self.protocol.max_width_m),
                                obstacles_world=np.vstack(others) if others else None)
         self.plan = {"grasp_found": grasp.success, "grasp_reason": grasp.reason, "width_m": grasp.width_m,
                      "p_tcp_world": grasp.p_world.tolist(), "yaw_rad": grasp.yaw_rad, "feasible": grasp.n_feasible}
