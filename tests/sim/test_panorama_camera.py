@@ -61,7 +61,7 @@ def test_stitched_point_lands_where_the_model_projects_it(world, q1):
 
 def test_rig_turns_with_joint_one(world):
     p = np.array([0.8 * np.cos(0.7), 0.8 * np.sin(0.7), 0.6])  # away from the wrap at column 0
-    c0, rgb0 = _render(world, 0.0, p)
+    _, rgb0 = _render(world, 0.0, p)
     u0 = _ball_centroid(rgb0)[0]
     c1, rgb1 = _render(world, 0.5, p)
     u1 = _ball_centroid(rgb1)[0]
