@@ -242,6 +242,10 @@ class ReportKey(StrEnum):
     FAILURE_REASON = "failure_reason"  # why the skill gave up (a physical miss then carries it)
     # grasping
     FIRST_STAGE_END_S = "first_stage_end_s"  # when the first stage (object into the hand view) ended, s
+    # what a skill saw, to draw on its camera frames in videos: a list of {"camera", "t_capture_s",
+    # "kind": "click" | "box" | "points" | "line" | "conic", "data": ...} (viz/overlays.py)
+    OVERLAYS = "overlays"
+    APPROACH_ERROR = "approach_error"  # [[t_s, |e| (m)], ...] of a servoed approach (the paper's Fig. 10)
     # catching
     PREDICTIONS = "predictions"  # catch-point predictions against time (tasks/catch_prediction.py)
     DETECTED = "detected"  # the detections the predictions used

@@ -50,6 +50,8 @@ def build_world(scenario: Scenario) -> World:
         cup=scenario.cup,
         cameras=scenario.cameras,
         render=scenario.render,
+        observer_eye_m=scenario.render.observer_eye_m,
+        observer_target_m=scenario.render.observer_target_m,
         hooks=task_kind(scenario).scene_hooks(scenario),
     )
     return World(parts, drive=scenario.drive)

@@ -269,8 +269,12 @@ class RobotConfig:
 
 @dataclass(frozen=True)
 class RenderConfig:
-    """Render quality. ``fast`` turns off shadows, reflections and anti-aliasing (tests, campaigns)."""
+    """Render quality. ``fast`` turns off shadows, reflections and anti-aliasing (tests, campaigns).
+    The "observer" camera of the videos stands at ``observer_eye_m`` looking at
+    ``observer_target_m`` (world, m)."""
 
     fast: bool = True
     observer_width: int = 640
     observer_height: int = 480
+    observer_eye_m: tuple[float, float, float] = (1.6, -3.2, 1.4)
+    observer_target_m: tuple[float, float, float] = (1.5, 0.0, 0.7)

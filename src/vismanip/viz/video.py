@@ -11,7 +11,7 @@ import numpy as np
 
 from ..runtime import Frame
 
-__all__ = ["side_by_side_video", "label"]
+__all__ = ["side_by_side_video", "panel_video", "label"]
 
 
 def label(img: np.ndarray, text: str, org=(8, 22), scale: float = 0.55) -> np.ndarray:
@@ -69,6 +69,56 @@ def side_by_side_video(
             H, W = img_out.shape[:2]
             img_out = img_out[: H - H % 2, : W - W % 2]
             writer.append_data(img_out)
+    finally:
+        writer.close()
+    return path
+
+
+def _latest(frames: Sequence[Frame], t: float, j: int) -> int:
+    while j + 1 < len(frames) and frames[j + 1].t_arrival_s <= t + 1e-9:
+        j += 1
+    return j
+
+
+def panel_video(
+    path: str | Path,
+    observer: Sequence[tuple[float, np.ndarray]],
+    streams: Sequence[tuple[str, Sequence[Frame], object]],
+    fps: float = 30.0,
+    height: int = 360,
+) -> Path:
+    """Write an MP4: the outside view beside several robot cameras, each showing the latest frame
+    *delivered* by then, all ``height`` px tall and labelled with the time.
+
+    ``streams`` holds (title, frames, overlay) triples; ``overlay(frame, rgb) -> rgb`` (or None)
+    draws what the skill saw on that frame (a click, an epipolar line, tracked points, a conic).
+    """
+    path = Path(path)
+    if not observer:
+        raise ValueError("panel_video: no observer images were recorded")
+    ordered = [(title, sorted(frames, key=lambda f: f.t_arrival_s), ov) for title, frames, ov in streams]
+    idx = [-1] * len(ordered)
+
+    def fit(img: np.ndarray) -> np.ndarray:
+        return cv2.resize(img, (int(round(img.shape[1] * height / img.shape[0])), height))
+
+    writer = imageio.get_writer(str(path), fps=fps, codec="libx264", quality=7, macro_block_size=8)
+    try:
+        for t, img in observer:
+            panels = [label(fit(img), f"outside view  t = {t:5.2f} s")]
+            for k, (title, frames, ov) in enumerate(ordered):
+                idx[k] = _latest(frames, t, idx[k])
+                f = frames[idx[k]] if idx[k] >= 0 else None
+                if f is not None and f.rgb is not None:
+                    cam = ov(f, f.rgb) if ov is not None else f.rgb
+                    panels.append(label(fit(cam), f"{title}  {f.t_capture_s:5.2f} s"))
+                else:
+                    ref = next((g.rgb for g in frames if g.rgb is not None), None)
+                    w = height * 4 // 3 if ref is None else int(round(ref.shape[1] * height / ref.shape[0]))
+                    panels.append(label(np.zeros((height, w, 3), np.uint8), f"{title}: no frame yet"))
+            out = np.concatenate(panels, axis=1)
+            H, W = out.shape[:2]
+            writer.append_data(out[: H - H % 2, : W - W % 2])
     finally:
         writer.close()
     return path
