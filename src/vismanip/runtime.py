@@ -282,7 +282,8 @@ class Skill(Protocol):
 
     Class attributes: ``name`` (registry key), ``uses_truth`` (True only for oracles) and,
     optionally, ``uses_cameras`` (False lets the runner skip rendering for a skill that never
-    looks at images).
+    looks at images). A skill may also expose ``finished`` (True once it has given up and only
+    holds still): the runner then ends the episode early.
     """
 
     name: ClassVar[str]

@@ -215,6 +215,10 @@ class _EpisodeLoop:
         for step in range(n_steps):
             if step % spc == 0:
                 self._control_cycle(world.time)
+                if getattr(self.skill, "finished", False):
+                    # the skill has given up (it holds still from now on): nothing left to watch
+                    task.ended_by = "the skill finished"
+                    break
             t0 = time.perf_counter()
             world.step()
             self.timing["physics"] += time.perf_counter() - t0

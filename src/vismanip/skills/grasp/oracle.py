@@ -111,6 +111,11 @@ class GraspOracle:
             self.failure = self.motion.failure
         return cmd
 
+    @property
+    def finished(self) -> bool:
+        """True once the skill has given up (the runner then ends the episode: it only holds)."""
+        return bool(self.failure)
+
     def report(self) -> dict[str, Any]:
         out: dict[str, Any] = {"oracle": True, ReportKey.PLAN: self.plan}
         if self.motion is not None:

@@ -554,6 +554,11 @@ class GraspQuadric:
         self.phase = "grasp"
 
     # ------------------------------------------------------------------ report
+    @property
+    def finished(self) -> bool:
+        """True once the skill has given up (the runner then ends the episode: it only holds)."""
+        return bool(self.failure)
+
     def report(self) -> dict[str, Any]:
         out: dict[str, Any] = {"phase": self.phase, "n_views": len(self.views), "views": self.view_log, "fits": self.fits,
                                ReportKey.PLAN: self.plan}

@@ -634,6 +634,11 @@ class GraspStereo:
         if self.model is not None:
             self._start_approach()
 
+    @property
+    def finished(self) -> bool:
+        """True once the skill has given up (the runner then ends the episode: it only holds)."""
+        return bool(self.failure)
+
     def report(self) -> dict[str, Any]:
         out: dict[str, Any] = {"stage": self.stage, **self.rep}
         if self.motion is not None:
