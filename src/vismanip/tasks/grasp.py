@@ -34,7 +34,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from ..config import check_nonnegative, check_positive, from_dict
+from ..config import check_choice, check_nonnegative, check_positive, from_dict
 from ..errors import ConfigError
 from ..runtime import ReportKey
 from ..sim.franka_hand import (
@@ -130,6 +130,9 @@ class GraspOptions:
     protocol : the grasp test (:class:`GraspProtocol`).
     duration_s : longest episode, s.
     settle_max_s : longest settling of the clutter before the episode, s.
+    score : "grasp" (success = lifted, held and shaken) or "first_stage" (success = the target
+        entirely inside the eye-in-hand view when the skill's first stage ends: the first stage
+        scored alone, Sec. II).
     """
 
     table: TableConfig = field(default_factory=TableConfig)
@@ -144,8 +147,10 @@ class GraspOptions:
     protocol: GraspProtocol = field(default_factory=GraspProtocol)
     duration_s: float = 40.0
     settle_max_s: float = 1.5
+    score: str = "grasp"
 
     def __post_init__(self) -> None:
+        check_choice("task_options.score", self.score, ("grasp", "first_stage"))
         for name in self.ycb:
             if name not in YCB_OBJECTS:
                 raise ConfigError(f"task_options.ycb: unknown YCB object {name!r}; expected some of {list(YCB_OBJECTS)}")
@@ -247,6 +252,8 @@ class GraspOutcome(OutcomeKind):
     NOT_LIFTED = "never lifted {detail}"
     TARGET_HIDDEN = "the person could not see the target"
     SKILL_GAVE_UP = "the skill gave up"
+    IN_VIEW = "first stage: the target inside the eye-in-hand view"
+    NOT_IN_VIEW = "first stage: the target not entirely inside the eye-in-hand view"
 
 
 class GraspTask:
@@ -375,8 +382,18 @@ class GraspTask:
         if t1 is not None:
             metrics["first_stage_end_s"] = float(t1)
             metrics["first_stage_in_view"] = self._in_hand_view(world, float(t1))
+        if self.opts.score == "first_stage":
+            kind, detail = self._first_stage_kind(skill_report, metrics.get("first_stage_in_view"))
+            return TaskOutcome(success=kind is GraspOutcome.IN_VIEW, kind=kind, detail=detail, metrics=metrics)
         kind, detail = self._outcome_kind(skill_report)
         return TaskOutcome(success=kind is GraspOutcome.HELD, kind=kind, detail=detail, metrics=metrics)
+
+    def _first_stage_kind(self, report: dict[str, Any], in_view: bool | None) -> tuple[GraspOutcome, str]:
+        if in_view:
+            return GraspOutcome.IN_VIEW, ""
+        if in_view is None and report.get(ReportKey.FAILURE_REASON):
+            return GraspOutcome.SKILL_GAVE_UP, str(report[ReportKey.FAILURE_REASON])
+        return GraspOutcome.NOT_IN_VIEW, ""
 
     def _outcome_kind(self, report: dict[str, Any]) -> tuple[GraspOutcome, str]:
         w, p = self._watch, self.opts.protocol
@@ -488,9 +505,15 @@ class GraspKind(TaskKind):
         }
 
     def summary(self, per_trial_metrics: list[dict[str, Any]]) -> dict[str, Any] | None:
-        """The first stage's in-view rate over the trials that reported a first stage."""
-        in_view = [m["first_stage_in_view"] for m in per_trial_metrics if m.get("first_stage_in_view") is not None]
-        out: dict[str, Any] = {"first_stage_trials": len(in_view)}
-        if in_view:
-            out["first_stage_in_view_rate"] = float(np.mean(in_view))
+        """The first stage's in-view rate over all trials (a first stage that failed counts as
+        not in view) and over those whose first stage ended; trials per target object."""
+        ended = [m["first_stage_in_view"] for m in per_trial_metrics if m.get("first_stage_in_view") is not None]
+        out: dict[str, Any] = {"first_stage_ended": len(ended)}
+        if ended:
+            out["first_stage_in_view_rate"] = float(np.sum(ended)) / max(len(per_trial_metrics), 1)
+            out["first_stage_in_view_rate_of_ended"] = float(np.mean(ended))
+        targets: dict[str, int] = {}
+        for m in per_trial_metrics:
+            targets[str(m.get("target"))] = targets.get(str(m.get("target")), 0) + 1
+        out["trials_per_target"] = dict(sorted(targets.items()))
         return out
