@@ -156,14 +156,17 @@ def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: J
     # and bears squarely (antipodal): the object's extreme along the closing axis is about the
     # same on both halves of each pad's face, i.e. the faces the pads touch are square to the
     # axis within ``max_face_slope`` (a corner cut across has faces at an angle and squeezes out)
-    ext = []
-    for side in (b < 0, b >= 0):
-        sel = between & side
-        ext.append((np.where(sel, a, -np.inf).max(axis=1), np.where(sel, a, np.inf).min(axis=1)))
-    with np.errstate(invalid="ignore"):  # a half with no point: inf - inf, not square
-        slope_hi = np.abs(ext[1][0] - ext[0][0]) / (jaw.pad_width_m / 2.0)
-        slope_lo = np.abs(ext[1][1] - ext[0][1]) / (jaw.pad_width_m / 2.0)
-        spans &= (slope_hi < jaw.max_face_slope) & (slope_lo < jaw.max_face_slope)
+    # -- across the pad (b) and along it (h): a round object held below its equator squeezes
+    # out upward
+    for coord, half in ((b, jaw.pad_width_m / 2.0), (h, jaw.pad_height_m / 2.0)):
+        ext = []
+        for side in (coord < 0, coord >= 0):
+            sel = between & side
+            ext.append((np.where(sel, a, -np.inf).max(axis=1), np.where(sel, a, np.inf).min(axis=1)))
+        with np.errstate(invalid="ignore"):  # a half with no point: inf - inf, not square
+            slope_hi = np.abs(ext[1][0] - ext[0][0]) / half
+            slope_lo = np.abs(ext[1][1] - ext[0][1]) / half
+            spans &= (slope_hi < jaw.max_face_slope) & (slope_lo < jaw.max_face_slope)
     fits = (count >= 3) & spans & (np.maximum(np.abs(a_max), np.abs(a_min)) < half_open - jaw.clearance_m)
     finger_col = ((np.abs(a) >= half_open) & (np.abs(a) < half_open + jaw.finger_thickness_m)
                   & (np.abs(b) < jaw.pad_width_m / 2.0 + 0.003) & (h > -jaw.pad_height_m / 2.0))

@@ -39,7 +39,10 @@ __all__ = [
     "ik_tcp",
 ]
 
-_IK_STREAM = IKSettings(max_iterations=20, tol_position_m=2e-4, tol_angle_rad=2e-3)
+# tight tolerances: the streamed reference must be a smooth function of the line's point (a
+# solution "within 0.2 mm" jitters from period to period, and its finite-difference velocity
+# then trips the acceleration and jerk limits)
+_IK_STREAM = IKSettings(max_iterations=50, tol_position_m=1e-6, tol_angle_rad=1e-5)
 
 
 @dataclass(frozen=True)
