@@ -83,3 +83,46 @@ def test_episode_on_an_easy_placement():
     assert err["axis_error_max"] < 0.2, err
     assert rep["first_stage_end_s"] is not None and rep["n_views"] >= 3
     assert ep.success, ep.reason
+
+
+def _descend(z_beam_world, z_plan, depth=0.015, z_min=0.0, rim=True):
+    """Run DescendUntilBeam on the Panda model with a barrier that fires once the TCP is below
+    ``z_beam_world``; the final TCP height and the lift line's target."""
+    from vismanip.robot.kinematics import fk
+    from vismanip.robot.models.panda import PANDA_HOME, panda
+    from vismanip.runtime import ArmState, HandState
+    from vismanip.skills.grasp.motion import ArmModel, MoveLine
+    from vismanip.skills.grasp.quadric import DescendUntilBeam
+
+    spec = panda()
+    T_ee_tcp = np.eye(4)
+    T_ee_tcp[2, 3] = 0.1034
+    arm = ArmModel(spec, np.eye(4), T_ee_tcp, 0.01)
+    q = np.asarray(PANDA_HOME, float)
+    z0 = float(arm.T_world_tcp(q)[2, 3])
+    lift = MoveLine(np.zeros(3), name="lift")
+    ph = DescendUntilBeam(0.2, z0 + z_plan, z0 + z_min, depth, lift, 0.15, stop_at_beam=rim)
+    ph.start(arm, 0.0, q, ArmState(0.0, q, np.zeros(7)))
+    for k in range(400):
+        z = float((fk(spec, q) @ T_ee_tcp)[2, 3])
+        st = ArmState(0.01 * k, q, np.zeros(7), hand=HandState(0.08, 0.0, z < z0 + z_beam_world))
+        q, _, done = ph.step(arm, 0.01 * k, st)
+        if done:
+            break
+    assert done and not ph.failure
+    z_end = float(arm.T_world_tcp(q)[2, 3]) - z0
+    return z_end, lift.p_to[2] - z0
+
+
+def test_descent_stops_below_the_barrier_or_at_the_plan():
+    # a rim: the barrier fires 4 cm down, the pads go 1.5 cm further (the plan only bounds it)
+    z_end, z_lift = _descend(-0.04, z_plan=-0.2, z_min=-0.2)
+    assert abs(z_end - (-0.055)) < 0.003 and abs(z_lift - (z_end + 0.15)) < 1e-4
+    # an axes grasp: the lower of the plan and the barrier's height less the depth
+    z_end, _ = _descend(-0.02, z_plan=-0.03, z_min=-0.2, rim=False)
+    assert abs(z_end - (-0.035)) < 0.003
+    z_end, _ = _descend(-0.04, z_plan=-0.07, z_min=-0.2, rim=False)
+    assert abs(z_end - (-0.07)) < 0.003
+    # a silent barrier: the plan, never below z_min
+    z_end, _ = _descend(-1.0, z_plan=-0.08, z_min=-0.05)
+    assert abs(z_end - (-0.05)) < 0.003

@@ -19,7 +19,10 @@ The episode:
      The object stands in clutter, so only the foreground component that holds the click (first
      view) or overlaps the projected quadric most (later views) is the object's; a region that
      touches the image border or the hand's own fingers at the bottom of the image is not
-     entirely seen (the paper's assumption (i)) and the view is dropped;
+     entirely seen (the paper's assumption (i)) and the view is dropped. When that happens to
+     the *first* view, the camera re-aims (at most ``reaim_max`` times): it turns to put the
+     visible part's centroid on its optical axis and backs off along that ray by
+     ``reaim_back_m`` (:meth:`GraspQuadric._reaim`; the paper does not say what to do);
    - its conic (eq. 6, :func:`vismanip.estimation.conic_fit.fit_conic`);
    - the ellipsoid over all views so far (eqs. 7-8, robust LM with its covariance,
      :func:`vismanip.estimation.quadric.fit_ellipsoid`). With one view, the depth along the ray
@@ -37,11 +40,18 @@ The episode:
 3. **Grasp** (Sec. III-B.5): the jaw closes along the ellipsoid's narrowest horizontal axis,
    perpendicular to the major one (:func:`vismanip.planning.grasp.quadric_top_grasp`), at the
    centre's height; approach from well above the object's top (centre z + vertical extent +
-   ``clearance_m``), straight down, close with the protocol's force, then the protocol's lift,
-   hold and shake. An object wider than the open jaw (a bowl, a mug) is grasped at its *rim*
-   (one finger in, one out, at the end of the narrowest horizontal axis, just below the top):
-   the paper does not treat objects wider than the gripper; a rim grasp is what the field does
-   for open containers seen from above.
+   ``clearance_m``), straight down, guarded by the optical barrier between the fingers
+   (:class:`DescendUntilBeam`: the quadric's height is its weakest axis, all views being from
+   above), close with the protocol's force, then the protocol's lift, hold and shake. An object
+   wider than the open jaw (a bowl, a mug) is grasped at its *rim* (one finger in, one out, the
+   TCP over the wall, closing radially, ``beam_depth_m`` below where the wall crossed the
+   barrier), at one of the points of the rim within 50 deg of the narrowest horizontal axis's
+   ends (a mug's handle lies along the major axis): the paper does not treat objects wider than
+   the gripper; a rim grasp is what the field does for open containers seen from above. Among
+   the candidates (the rim points; the axes grasp's two wrist flips) the skill takes the one
+   whose swept jaw volume the views show free (:func:`occupied_fraction`, space carving against
+   the table's colour: a field choice, the paper's scenes hold one object), then the shortest
+   joint move.
 
 Failures come back as ``ReportKey.FAILURE_REASON`` ("contour lost", "no grasp fits the jaw",
 ...); the skill never raises during an episode for an expected failure.
@@ -78,6 +88,7 @@ from ...estimation.quadric import (
     project_ellipsoid,
 )
 from ...planning.grasp import JawGeometry, TopGrasp, quadric_top_grasp, tcp_rotation
+from ...robot.ik import IKSettings
 from ...runtime import (
     ArmState,
     Frame,
@@ -90,12 +101,22 @@ from ...spatial import make_T, rotz
 from ...vision.contours import contour_from_box, mask_edge_points
 from ..options import apply_options
 from .first_stage import FIRST_STAGES, FirstStageResult, make_first_stage
-from .motion import ArmModel, MotionSequence, MoveJoints, ik_tcp
-from .protocol import approach_and_grasp, protocol_of
+from .motion import (
+    ArmModel,
+    CloseHand,
+    MotionSequence,
+    MoveJoints,
+    MoveLine,
+    Phase,
+    Wait,
+    ik_tcp,
+)
+from .protocol import lift_hold_shake, protocol_of
 
-__all__ = ["GraspQuadric", "GraspQuadricConfig", "rim_grasp"]
+__all__ = ["DescendUntilBeam", "GraspQuadric", "GraspQuadricConfig", "jaw_volume_points", "occupied_fraction", "rim_grasp"]
 
 log = logging.getLogger(__name__)
+_IK_STEP = IKSettings(max_iterations=20, tol_position_m=2e-4, tol_angle_rad=2e-3)  # one small step of a line
 
 
 @dataclass(frozen=True)
@@ -116,6 +137,9 @@ class GraspQuadricConfig:
         vertical semi-extent.
     descent_speed_mps : speed of the straight descent to the grasp, m/s.
     move_scale : fraction of the arm's limits for the joint moves between views.
+    reaim_max : re-aims allowed when the first view cuts the object (image border or fingers).
+    reaim_back_m : how far each re-aim moves the camera back along the ray of the object, m.
+    beam_depth_m : how far the pads go on below where the optical barrier fired, m.
     """
 
     first_stage: str = "panoramic"
@@ -132,14 +156,19 @@ class GraspQuadricConfig:
     face_fraction: float = 0.82
     descent_speed_mps: float = 0.08
     move_scale: float = 0.5
+    reaim_max: int = 2
+    reaim_back_m: float = 0.08
+    beam_depth_m: float = 0.015
 
     def __post_init__(self) -> None:
         if not 1 <= int(self.min_views) <= int(self.max_views):
             raise ValueError(f"GraspQuadricConfig.min_views, max_views: expected 1 <= min_views <= max_views, got "
                              f"{self.min_views!r}, {self.max_views!r}")
         for name in ("settle_centre_m", "settle_rel", "d_min_m", "d_max_m", "min_height_m", "settle_s", "clearance_m",
-                     "descent_speed_mps", "move_scale"):
+                     "descent_speed_mps", "move_scale", "reaim_back_m", "beam_depth_m"):
             check_positive(f"GraspQuadricConfig.{name}", getattr(self, name))
+        if int(self.reaim_max) < 0:
+            raise ValueError(f"GraspQuadricConfig.reaim_max: expected an integer >= 0, got {self.reaim_max!r}")
         if not self.d_min_m < self.d_max_m:
             raise ValueError(f"GraspQuadricConfig.d_max_m: expected a value > d_min_m = {self.d_min_m}, got {self.d_max_m}")
 
@@ -231,10 +260,13 @@ def contour_from_click(rgb: np.ndarray, uv: np.ndarray, hand: np.ndarray, half_s
         status, comp, b = _segment(rgb, box, seed, hand)
         if status == "ok":
             return _Contour(True, "", mask_edge_points(comp, 400), b, comp)
+        if status == "hidden":
+            seen = (b, comp)  # the visible part, to re-aim on (GraspQuadric._reaim)
         if status in ("hidden", "lost") and half >= 95:
             break
-    return _Contour(False, {"grow": "contour lost (no box holds the object)", "hidden": "the object is not entirely seen",
-                            "lost": "contour lost"}[status])
+    if status == "hidden":
+        return _Contour(False, "the object is not entirely seen", None, seen[0], seen[1])
+    return _Contour(False, {"grow": "contour lost (no box holds the object)", "lost": "contour lost"}[status])
 
 
 def contour_from_prediction(rgb: np.ndarray, ellipsoid: Ellipsoid, K: np.ndarray, T_world_cam: np.ndarray,
@@ -268,10 +300,12 @@ def contour_from_prediction(rgb: np.ndarray, ellipsoid: Ellipsoid, K: np.ndarray
 
 
 # ---------------------------------------------------------------------------- grasp (Sec. III-B.5)
-def rim_grasp(ellipsoid: Ellipsoid, table_height_m: float, jaw: JawGeometry | None = None, wall_m: float = 0.006) -> TopGrasp:
+def rim_grasp(ellipsoid: Ellipsoid, table_height_m: float, jaw: JawGeometry | None = None, wall_m: float = 0.006,
+              yaw_offset_rad: float = 0.0, end: int = 1) -> TopGrasp:
     """A top-down grasp of the rim of an open object wider than the jaw (module doc): the TCP at
-    the end of the ellipsoid's narrowest horizontal axis, ``wall_m`` inside the outline (a
-    container's wall), the jaw closing along that axis, the pads just below the top.
+    the end of the ellipsoid's narrowest horizontal axis (turned by ``yaw_offset_rad``; ``end``
+    +1: the end on the -axis side, -1 the other), ``wall_m`` inside the outline (a container's
+    wall), the jaw closing along that direction (radial), the pads just below the top.
 
     >>> g = rim_grasp(Ellipsoid([0.5, 0.0, 0.03], [0.08, 0.09, 0.03]), 0.0)
     >>> g.success, np.round(g.p_world, 3).tolist(), round(math.degrees(g.yaw_rad) % 180, 1)
@@ -282,13 +316,116 @@ def rim_grasp(ellipsoid: Ellipsoid, table_height_m: float, jaw: JawGeometry | No
     M = A @ np.diag(s**2) @ A.T
     yaws = np.radians(np.arange(0.0, 180.0, 5.0))
     ext = np.array([math.sqrt(max(float(d @ M @ d), 0.0)) for d in (np.array([math.cos(y), math.sin(y), 0.0]) for y in yaws)])
-    k = int(np.argmin(ext))
-    d = np.array([math.cos(yaws[k]), math.sin(yaws[k]), 0.0])
+    yaw = float(yaws[int(np.argmin(ext))]) + float(yaw_offset_rad)
+    d = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    r = math.sqrt(max(float(d @ M @ d), 0.0))
     top = c[2] + math.sqrt(float(M[2, 2]))
     z = max(top - jaw.pad_height_m / 2.0 - 0.003, table_height_m + jaw.table_clearance_m + jaw.pad_height_m / 2.0)
-    p = c - (ext[k] - wall_m) * d  # either end: the one with the smaller x (nearer the robot's side); caller may flip
+    p = c - (1.0 if end >= 0 else -1.0) * (r - wall_m) * d
     p[2] = z
-    return TopGrasp(True, "rim", p, float(yaws[k]), tcp_rotation(float(yaws[k])), 2.0 * wall_m, 0.0, 1, len(yaws))
+    return TopGrasp(True, "rim", p, yaw, tcp_rotation(yaw), 2.0 * wall_m, 0.0, 1, len(yaws))
+
+
+# ---------------------------------------------------------------------------- free space (field choice)
+def jaw_volume_points(p_tcp: np.ndarray, yaw_rad: float, z_top_m: float, jaw: JawGeometry | None = None,
+                      step_m: float = 0.01) -> np.ndarray:
+    """(N, 3) world points, m, of what the open jaw sweeps on its way down to a top-down grasp at
+    ``p_tcp`` (3,) with the closing axis at ``yaw_rad``: both fingers from the pads' lowest edge
+    up to ``z_top_m``, and the palm's slab (``palm_below_tcp_m`` above the TCP, 3 cm thick).
+
+    >>> jaw_volume_points(np.array([0.5, 0.0, 0.8]), 0.0, 0.85).shape
+    (90, 3)
+    """
+    jaw = jaw if jaw is not None else JawGeometry()
+    R = tcp_rotation(yaw_rad)
+    x, y = R[:, 0], R[:, 1]
+    a_f = jaw.max_width_m / 2.0 + jaw.finger_thickness_m / 2.0
+    z0 = float(p_tcp[2]) - jaw.pad_height_m / 2.0
+    pts = [np.r_[(p_tcp + sg * a_f * y + b * x)[:2], z] for sg in (-1.0, 1.0) for b in (-jaw.pad_width_m / 2.0, 0.0,
+           jaw.pad_width_m / 2.0) for z in np.arange(z0, max(z_top_m, z0 + step_m), step_m)]
+    zp = float(p_tcp[2]) + jaw.palm_below_tcp_m
+    pts += [np.r_[(p_tcp + a * y + b * x)[:2], z] for a in np.linspace(-jaw.palm_half_m[1], jaw.palm_half_m[1], 8)
+            for b in (-jaw.palm_half_m[0], 0.0, jaw.palm_half_m[0]) for z in (zp, zp + 0.03)]
+    return np.asarray(pts, float)
+
+
+def occupied_fraction(points: np.ndarray, views: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]], K: np.ndarray,
+                      table_rgb: Sequence[np.ndarray], hand: np.ndarray, tol: float = 40.0) -> float:
+    """The fraction of ``points`` (N, 3) world m that no view shows free (space carving: a point
+    above the table whose pixel shows the table, or the target itself, has nothing at it, for the
+    ray from the camera reaches the table or the target through it). ``views``: (rgb (H, W, 3),
+    T_world_cam (4, 4), target mask (H, W) bool); ``table_rgb``: each view's table colour (3,);
+    a pixel is table within ``tol`` (RGB distance). A field choice to keep the jaw off the
+    neighbours (the paper's scenes hold one object); points no view sees count as occupied.
+
+    >>> K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    >>> T = np.eye(4); T[:3, :3] = np.diag([1.0, -1.0, -1.0]); T[2, 3] = 1.0   # looking down
+    >>> rgb = np.full((480, 640, 3), 100, np.uint8); rgb[:, 400:] = 250       # a bright thing on the right
+    >>> pts = np.array([[0.0, 0.0, 0.1], [0.3, 0.0, 0.1]])
+    >>> occupied_fraction(pts, [(rgb, T, np.zeros((480, 640), bool))], K, [np.array([100.0, 100, 100])],
+    ...                   np.zeros((480, 640), bool))
+    0.5
+    """
+    free = np.zeros(len(points), bool)
+    for (rgb, T, target), table in zip(views, table_rgb):
+        h, w = target.shape
+        pc = (points - T[:3, 3]) @ T[:3, :3]
+        ok = pc[:, 2] > 0.05
+        uv = (pc[:, :2] / np.where(ok, pc[:, 2], 1.0)[:, None]) * np.diag(K)[:2] + K[:2, 2]
+        u, v = np.round(uv[:, 0]).astype(int), np.round(uv[:, 1]).astype(int)
+        ok &= (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        u, v = np.where(ok, u, 0), np.where(ok, v, 0)
+        col = rgb[v, u].astype(float)
+        is_free = (np.linalg.norm(col - table, axis=1) < tol) | target[v, u]
+        free |= ok & ~hand[v, u] & is_free
+    return float(1.0 - free.mean()) if len(points) else 0.0
+
+
+class DescendUntilBeam(Phase):
+    """The straight descent to the grasp, guarded by the optical barrier (the paper's Fig. 7b
+    barrier, used here as in its Sec. III-A blind motion): the TCP goes down along world z at
+    ``speed_mps`` from where it is, and stops ``depth_m`` below the height where the barrier
+    fired (``stop_at_beam``: a rim), or there or at ``z_plan_m``, whichever is lower (an axes
+    grasp), and never below ``z_min_m``. The quadric's
+    height is its weakest axis (all views from above), so the barrier, not the estimate, tells
+    where a rim or a top really is. ``lift`` (the protocol's lift line) is re-aimed at the
+    height reached. Never fails for a silent barrier: the jaw closes at ``z_plan_m``."""
+
+    name = "descend"
+
+    def __init__(self, speed_mps: float, z_plan_m: float, z_min_m: float, depth_m: float, lift: MoveLine, lift_m: float,
+                 stop_at_beam: bool = False) -> None:
+        self.speed, self.z_plan, self.z_min, self.depth = speed_mps, z_plan_m, z_min_m, depth_m
+        self.stop_at_beam = stop_at_beam
+        self.lift, self.lift_m = lift, lift_m
+        self.z_beam: float | None = None
+
+    def start(self, arm, t, q_ref, state) -> None:
+        super().start(arm, t, q_ref, state)
+        T = arm.T_world_tcp(q_ref)
+        self.R, self.p = T[:3, :3].copy(), T[:3, 3].copy()
+
+    def step(self, arm, t, state):
+        zero = np.zeros_like(self.q_ref)
+        if self.z_beam is None and state.hand is not None and state.hand.beam_blocked:
+            self.z_beam = float(arm.T_world_tcp(state.q)[2, 3])
+        if self.z_beam is None:
+            z_end = self.z_plan
+        else:
+            z_end = self.z_beam - self.depth if self.stop_at_beam else min(self.z_plan, self.z_beam - self.depth)
+        z_end = max(self.z_min, z_end)
+        if self.p[2] <= z_end + 1e-9:
+            self.lift.p_to = self.p + np.array([0.0, 0.0, self.lift_m])
+            return self.q_ref.copy(), zero, True
+        p = self.p.copy()
+        p[2] = max(z_end, p[2] - self.speed * arm.period_s)
+        res = ik_tcp(arm, make_T(self.R, p), self.q_ref, _IK_STEP)
+        if not res.success and res.position_error_m > 0.005:
+            self.failure = f"the descent left the arm's reach (IK {res.reason})"
+            return self.q_ref.copy(), zero, True
+        qd = (res.q - self.q_ref) / arm.period_s
+        self.q_ref, self.p = res.q, p
+        return res.q.copy(), qd, False
 
 
 def _fit_dict(fit: QuadricFit, frob: float | None = None) -> dict[str, Any]:
@@ -344,6 +481,11 @@ class GraspQuadric:
         self.plan: dict[str, Any] = {}
         self.t_first_end: float | None = None
         self.misses = 0
+        self.reaims = 0
+        self.seen: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # (rgb, T_world_cam, target mask) of used views
+        self.table_rgb: list[np.ndarray] = []
+        self.uv_click: np.ndarray | None = None
+        self.descent: DescendUntilBeam | None = None
 
     def _hold(self, state: ArmState) -> JointCommand:
         return JointCommand(q=state.q, qd=np.zeros_like(state.q), gripper=1.0)
@@ -366,6 +508,7 @@ class GraspQuadric:
                     self._give_up(res.reason if not res.success else "the first stage gave no pixel of the object")
                 else:
                     self.phase, self.t_ready = "look", state.t_s + self.config.settle_s
+                    self.uv_click = np.asarray(res.uv_hand, float)
             return cmd
         if self.phase in ("look", "move"):
             return self._explore(state, frames)
@@ -401,7 +544,7 @@ class GraspQuadric:
         T = self.T_world_cam_at(frame.t_capture_s)
         t0 = time.perf_counter()
         if self.fit is None:
-            ct = contour_from_click(frame.rgb, self.first.uv_hand, self.hand)
+            ct = contour_from_click(frame.rgb, self.uv_click, self.hand)
         else:
             ct = contour_from_prediction(frame.rgb, self.fit.ellipsoid, self.K, T, self.hand)
         entry: dict[str, Any] = {"t_capture_s": frame.t_capture_s, "contour_ok": ct.ok, "reason": ct.reason,
@@ -413,14 +556,57 @@ class GraspQuadric:
             if cf.success:
                 self._add_view(ConicView(cf.C, self.K, T))
                 entry["used"] = True
+                self._remember(frame.rgb, T, ct.mask)
             else:
                 ct = _Contour(False, f"no conic: {cf.reason}")
+        if (not ct.ok and self.fit is None and ct.mask is not None and self.reaims < self.config.reaim_max
+                and self._reaim(ct.mask, T, state)):
+            return None
         if not ct.ok:
+            if self.fit is None and self.reaims and ct.mask is not None:
+                ct.reason += f" (after {self.reaims} re-aims)"
             self.failed_positions.append(T[:3, 3].copy())
             self.misses += 1
             if self.fit is None or self.misses >= 3:
                 return self._give_up(ct.reason if self.fit is None else f"{ct.reason} in {self.misses} views")
         self._next(state, view_ok=ct.ok)
+
+    def _remember(self, rgb: np.ndarray, T_world_cam: np.ndarray, target: np.ndarray) -> None:
+        """Keep a used view for the free-space check of the grasp (:func:`occupied_fraction`),
+        with its table colour: the median of the pixels off the target and the fingers (the
+        table fills most of a view from above)."""
+        mask = ndimage.binary_dilation(target, iterations=4)
+        off = ~(mask | self.hand)
+        self.seen.append((rgb, T_world_cam, mask))
+        self.table_rgb.append(np.median(rgb[off].reshape(-1, 3), axis=0).astype(float))
+
+    def _reaim(self, seen: np.ndarray, T_world_cam: np.ndarray, state: ArmState) -> bool:
+        """Re-aim when the first view cuts the object (Sec. III-B.1: the paper's assumption (i),
+        the object entirely seen; the paper does not say what to do otherwise): a rotation that
+        puts the visible part's centroid (the click where the centroid is off the region, e.g. a
+        ring) on the optical axis and a translation back along that ray, ``reaim_back_m`` per
+        try. The camera stays on the ray, so that pixel's object point is at the image centre
+        whatever its depth: the next view's click hint. False when no such pose is reachable."""
+        vv, uu = np.nonzero(seen)
+        uv = np.array([uu.mean(), vv.mean()])
+        if not seen[round(float(uv[1])), round(float(uv[0]))]:
+            uv = self.uv_click
+        r = T_world_cam[:3, :3] @ np.linalg.solve(self.K, np.r_[uv, 1.0])
+        r /= np.linalg.norm(r)
+        self.reaims += 1
+        back = self.config.reaim_back_m * self.reaims
+        for b in (back, 0.5 * back, 0.0):
+            eye = T_world_cam[:3, 3] - b * r
+            q = self._camera_ik(look_at_pose(eye, eye + 0.3 * r), state.q)
+            if q is not None:
+                break
+        else:
+            return False
+        self.view_log[-1]["reaim"] = {"uv_px": uv.tolist(), "back_m": b, "eye": eye.tolist()}
+        self.uv_click = self.K[:2, 2].copy()
+        self.motion = MotionSequence(self.cam_arm, [MoveJoints(q, scale=self.config.move_scale, name=f"re-aim {self.reaims}")])
+        self.phase = "move"
+        return True
 
     def _one_view_config(self, view: ConicView) -> QuadricFitConfig:
         """A sphere resting on the table seen as the view's conic (module doc): its radius is the
@@ -459,7 +645,7 @@ class GraspQuadric:
         cfg = self.config
         if self.fit is None:
             return self._give_up("contour lost")
-        if n >= cfg.max_views or (n >= cfg.min_views and view_ok and self._settled) or len(self.view_log) >= cfg.max_views + 3:
+        if n >= cfg.max_views or (n >= cfg.min_views and view_ok and self._settled) or len(self.view_log) >= cfg.max_views + 3 + self.reaims:
             return self._plan_grasp(state)
         T_now = self.T_world_cam_at(state.t_s)
         q = self._view_ik(T_now, state.q)
@@ -534,24 +720,52 @@ class GraspQuadric:
         self.plan = {"kind": kind, "p_tcp_world": grasp.p_world.tolist(), "yaw_rad": grasp.yaw_rad, "width_m": grasp.width_m,
                      "object_top_m": top, "n_views": len(self.views)}
         above_z = max(top + self.config.clearance_m, grasp.p_world[2] + 0.12)
+        if kind == "rim":  # any point of the rim near the narrowest axis's ends (a mug's handle lies along the major)
+            cands = [rim_grasp(e, self.table_z, self.jaw, yaw_offset_rad=math.radians(o), end=end)
+                     for o in (0.0, -25.0, 25.0, -50.0, 50.0) for end in (1, -1)]
+        else:
+            cands = [grasp]
         best = None
-        for flip in (0.0, np.pi):
-            R = grasp.R_world_tcp @ np.diag([math.cos(flip), math.cos(flip), 1.0])
-            p = grasp.p_world.copy()
-            if kind == "rim" and flip:
-                p[:2] = 2 * e.centre[:2] - p[:2]  # the other end of the axis
-            pre = ik_tcp(self.arm, make_T(R, np.r_[p[:2], above_z]), state.q)
-            fin = ik_tcp(self.arm, make_T(R, p), pre.q) if pre.success else None
-            if fin is not None and fin.success:
-                cost = np.linalg.norm(pre.q - state.q) + (0.3 * p[0] if kind == "rim" else 0.0)
-                if best is None or cost < best[0]:
-                    best = (cost, pre.q, p)
+        for g in cands:
+            occ = occupied_fraction(jaw_volume_points(g.p_world, g.yaw_rad, above_z, self.jaw), self.seen, self.K,
+                                    self.table_rgb, self.hand)
+            for flip in (0.0, np.pi):
+                R = g.R_world_tcp @ np.diag([math.cos(flip), math.cos(flip), 1.0])
+                pre = ik_tcp(self.arm, make_T(R, np.r_[g.p_world[:2], above_z]), state.q)
+                fin = ik_tcp(self.arm, make_T(R, g.p_world), pre.q) if pre.success else None
+                if fin is not None and fin.success:
+                    # the jaw off what the views do not show free first (weight: 1 = 100 %
+                    # occupied ~ 10 rad of joint travel), then the shortest joint move
+                    cost = 10.0 * occ + float(np.linalg.norm(pre.q - state.q))
+                    if best is None or cost < best[0]:
+                        best = (cost, pre.q, g.p_world.copy(), g.yaw_rad, occ)
         if best is None:
             return self._give_up("the grasp is out of the arm's reach")
-        _, q_above, p = best
-        self.plan["p_tcp_world"] = p.tolist()
-        self.motion = MotionSequence(self.arm, approach_and_grasp(q_above, p, self.protocol, self.config.descent_speed_mps))
+        _, q_above, p, yaw, occ = best
+        self.plan.update(p_tcp_world=p.tolist(), yaw_rad=yaw, occupied=occ, n_candidates=len(cands))
+        self.motion = MotionSequence(self.arm, self._grasp_phases(q_above, p, kind))
         self.phase = "grasp"
+
+    def _grasp_phases(self, q_above: np.ndarray, p: np.ndarray, kind: str) -> list[Phase]:
+        """Approach over the grasp, the barrier-guarded descent (:class:`DescendUntilBeam`),
+        close with the protocol's force, lift, hold, shake. An axes grasp stops at its planned
+        height or ``beam_depth_m`` + 1 cm below where the barrier met the object's top,
+        whichever is lower (an overestimated top would leave the pads above the object);
+        a rim grasp goes down until the wall crosses the barrier, then ``beam_depth_m`` more (its
+        planned height only bounds the search: it comes from the quadric's weak height axis)."""
+        jaw, test = self.jaw, self.protocol
+        z_min = self.table_z + jaw.table_clearance_m + jaw.pad_height_m / 2.0
+        after = lift_hold_shake(p, test)
+        rim = kind == "rim"
+        # a rim with a silent barrier (seen on the bowl: the wall never crossed it, cause not
+        # found) closes 3.5 cm below the estimated top (the top came out 2-3.5 cm high on the mug
+        # and the bowl); going on down to the table closed on nothing under the bowl's curved wall
+        z_plan = self.plan["object_top_m"] - 0.035 if rim else float(p[2])
+        depth = self.config.beam_depth_m + (0.0 if rim else 0.01)
+        self.descent = DescendUntilBeam(self.config.descent_speed_mps, z_plan, z_min, depth, after[0], test.lift_m + 0.05,
+                                        stop_at_beam=rim)
+        return [MoveJoints(q_above, scale=0.4, name="approach"), self.descent, Wait(0.2, name="settle"),
+                CloseHand(test.grip_force_n), *after]
 
     # ------------------------------------------------------------------ report
     @property
@@ -569,6 +783,9 @@ class GraspQuadric:
         if self.fit is not None:
             out["quadric"] = {"centre": self.fit.centre.tolist(), "semi_axes": self.fit.semi_axes.tolist(),
                               "R": self.fit.R_world_quadric.tolist(), "n_views": self.fit.n_views}
+        if self.descent is not None:
+            out["z_beam_m"] = self.descent.z_beam
+            out["z_grasp_m"] = float(self.descent.p[2]) if hasattr(self.descent, "p") else None
         if self.motion is not None:
             out["phases"] = [[n, round(t, 3)] for n, t in self.motion.log]
         if self.failure:
