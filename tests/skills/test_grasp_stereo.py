@@ -11,9 +11,12 @@ from vismanip.skills.grasp.stereo import (
     GraspStereo,
     GraspStereoConfig,
     box_from_clicks,
+    box_well_placed,
     clear_yaw,
+    look_at_point,
     model_yaw,
 )
+from vismanip.spatial import inv_T, make_T
 
 
 def test_box_from_clicks_orders_corners_and_checks_shape():
@@ -47,11 +50,52 @@ def test_clear_yaw_turns_the_fingers_away_from_a_tall_neighbour():
     assert counts.tolist() == [100, 0]
 
 
+def test_look_at_point_centres_the_point_at_the_distance_by_the_smallest_rotation():
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        a = rng.normal(size=3)
+        a *= rng.uniform(0.1, 1.2) / np.linalg.norm(a)
+        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        th = np.linalg.norm(a)
+        R = np.eye(3) + math.sin(th) / th * K + (1 - math.cos(th)) / th**2 * K @ K
+        T = make_T(R, rng.normal(0, 0.3, 3))
+        p = T[:3, 3] + R @ np.array([*rng.uniform(-0.2, 0.2, 2), rng.uniform(0.3, 0.8)])
+        d = rng.uniform(0.2, 0.7)
+        Tn = look_at_point(T, p, d)
+        p_cam = inv_T(Tn) @ np.append(p, 1.0)
+        np.testing.assert_allclose(p_cam[:3], [0.0, 0.0, d], atol=1e-9)
+        np.testing.assert_allclose(Tn[:3, :3].T @ Tn[:3, :3], np.eye(3), atol=1e-9)
+        # the smallest rotation: its axis is perpendicular to both optical axes (no roll about them)
+        dR = Tn[:3, :3] @ R.T
+        w = np.array([dR[2, 1] - dR[1, 2], dR[0, 2] - dR[2, 0], dR[1, 0] - dR[0, 1]])
+        assert abs(w @ R[:, 2]) < 1e-9 and abs(w @ Tn[:3, 2]) < 1e-9
+        # the new camera centre on the line from the point to the old one
+        u, v = T[:3, 3] - p, Tn[:3, 3] - p
+        assert np.linalg.norm(np.cross(u, v)) < 1e-9 and u @ v > 0
+    with pytest.raises(ValueError, match=r"p_world: expected a point away from the camera centre"):
+        look_at_point(np.eye(4), np.zeros(3), 0.5)
+    with pytest.raises(ValueError, match="distance_m"):
+        look_at_point(np.eye(4), np.ones(3), 0.0)
+
+
+def test_box_well_placed_reasons():
+    assert box_well_placed(np.array([250.0, 180, 390, 300]), 640, 480) == (True, "ok")
+    assert box_well_placed(np.array([0.0, 180, 100, 300]), 640, 480) == (False, "cut by the image border")
+    assert box_well_placed(np.array([100.0, 20, 540, 400]), 640, 480) == (False, "too large in the image")
+    assert box_well_placed(np.array([480.0, 200, 600, 300]), 640, 480) == (False, "off-centre")
+    with pytest.raises(ValueError, match="box"):
+        box_well_placed(np.zeros(3), 640, 480)
+
+
 def test_options_are_checked():
     with pytest.raises(ValueError, match="GraspStereoConfig.gain"):
         GraspStereoConfig(gain=0.0)
     with pytest.raises(ValueError, match="GraspStereoConfig.extra_travel_m"):
         GraspStereoConfig(extra_travel_m=0.1)
+    with pytest.raises(ValueError, match="GraspStereoConfig.max_views"):
+        GraspStereoConfig(max_views=0)
+    with pytest.raises(ValueError, match="GraspStereoConfig.box_fill_max"):
+        GraspStereoConfig(box_fill_max=1.5)
     with pytest.raises(ValueError, match="grasp-stereo: unknown option 'gian'"):
         GraspStereo(gian=1.0)
 

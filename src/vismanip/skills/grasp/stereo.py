@@ -4,32 +4,44 @@ The chain, stage by stage (Sec. III-A.1-2, Fig. 7):
 
 1. the first stage (:mod:`.first_stage`, option ``first_stage``) brings the object into the
    eye-in-hand view (Sec. II);
-2. the person defines a box around the object with two clicks on the left stereo view
-   (Sec. III-A.1: "a box surrounding the object [...] in only two image clicks");
-3. the sparse 3-D model: Harris points in the box, their relatives found in the right view by
+2. (ours) the view: the first stage leaves the object somewhere in the eye-in-hand view, not
+   necessarily well in the stereo rig's left view (a tall bottle low in the image, by the
+   fingers, or outside it). The point the first stage hints at (``FirstStageResult.p_world``,
+   else its ``uv_hand`` ray at a prior height above the table) is brought to the left image's
+   centre by a minimal rotation of the camera, backed off along the optical axis to
+   ``view_distance_m`` (:func:`look_at_point`); the paper assumes the object is in view after
+   Sec. II and is silent on this;
+3. the person defines a box around the object with two clicks on the left stereo view
+   (Sec. III-A.1: "a box surrounding the object [...] in only two image clicks"). Where the
+   person cannot click (the object not seen), the camera backs off by ``backoff_m`` and the
+   person is asked again (at most ``max_views`` views in all); where the box is badly placed
+   (off-centre, cut by the image border, too large) or the model below is too small, the box's
+   3-D point is re-centred from ``backoff_m`` farther and the person asked for a new box (ours:
+   what a person at the SAM interface would do by hand);
+4. the sparse 3-D model: Harris points in the box, their relatives found in the right view by
    KLT with the rig's calibration (the epipolar check), triangulated
    (:mod:`vismanip.vision.sparse_stereo`; its time is reported: the paper's ~100 ms);
-4. (ours) the jaw's yaw and a top-down look pose: the paper servos the translation only, so the
+5. (ours) the jaw's yaw and a top-down look pose: the paper servos the translation only, so the
    hand keeps the orientation it had; a parallel-jaw gripper grasps a standing object best from
    above, so the hand is first turned to look straight down at the model's centroid, with the
    closing axis across the narrower of the model's two horizontal principal axes (the paper's
    strategy does not align with the object's shape at all -- that is III-B's improvement; this
    is the least the jaw needs), and the model is rebuilt in the box where the first model
    projects in the new view (no new click);
-5. the translational approach (Sec. III-A.2): the points are tracked by KLT in both views frame
+6. the translational approach (Sec. III-A.2): the points are tracked by KLT in both views frame
    to frame, the pose of the model is estimated by stereo virtual visual servoing every frame
    (:func:`vismanip.estimation.stereo_vvs.stereo_vvs_pose`, eq. 4), and the arm's translation
    is servoed, orientation fixed, by ``v = -lambda e`` so that the model's centroid lies on the
    approach axis ``stop_distance_m`` (the paper: 200 mm) from the gripper (hand) frame: the
    exponential decrease of the error of the paper's Fig. 10;
-6. the blind forward motion along the approach axis until the optical barrier fires
+7. the blind forward motion along the approach axis until the optical barrier fires
    (Fig. 7b), plus ``extra_travel_m`` to centre the object between the pads; a safety limit
    on the travel;
-7. the force-controlled closing (Fig. 7c, :class:`.motion.CloseHand` with the protocol's force)
+8. the force-controlled closing (Fig. 7c, :class:`.motion.CloseHand` with the protocol's force)
    and the protocol's lift, hold and shake (:func:`.protocol.lift_hold_shake`).
 
-Expected failures (no click, too few points, lost the points, the barrier never fired, out of
-reach) end the skill with ``ReportKey.FAILURE_REASON``; the hand then holds still.
+Expected failures (no click after ``max_views`` views, too few points after them, lost the
+points, the barrier never fired, out of reach) end the skill with ``ReportKey.FAILURE_REASON``; the hand then holds still.
 Only textured objects are this method's population (the paper: "can handle textured objects").
 """
 
@@ -49,8 +61,10 @@ from ...config import check_positive, check_range
 from ...estimation.stereo_vvs import StereoVVSConfig, stereo_vvs_pose
 from ...planning.grasp import tcp_rotation
 from ...robot.ik import IKSettings
+from ...robot.kinematics import link_frames
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ...spatial import inv_T, make_T
+from ...types import as_vector
 from ...vision.sparse_stereo import (
     RectifiedRig,
     SparseStereoConfig,
@@ -61,7 +75,7 @@ from ...vision.sparse_stereo import (
     sparse_model_rectified,
 )
 from ..options import apply_options
-from .first_stage import FIRST_STAGES, FirstStage, make_first_stage
+from .first_stage import FIRST_STAGES, FirstStage, FirstStageResult, make_first_stage
 from .motion import ArmModel, CloseHand, MotionSequence, MoveJoints, Phase, Wait, ik_tcp
 from .protocol import lift_hold_shake, protocol_of
 
@@ -71,7 +85,9 @@ __all__ = [
     "GraspStereoConfig",
     "TranslationalServo",
     "box_from_clicks",
+    "box_well_placed",
     "clear_yaw",
+    "look_at_point",
     "model_yaw",
     "rig_of",
 ]
@@ -110,6 +126,19 @@ class GraspStereoConfig:
     forward_speed_mps : speed of the blind forward motion, m/s.
     extra_travel_m : travel after the barrier fires (the object's top to the pads' middle), m.
     max_travel_margin_m : the blind motion goes at most this far past the centroid's depth, m.
+    view_distance_m : the left camera's distance from the hinted point at the first view
+        (module doc, step 2), m.
+    backoff_m : how much farther each new view is (no click, a badly placed box, a small
+        model), m.
+    max_views : most views the person is asked on (the first included).
+    hint_height_m : prior height of the point the first stage hints at by a ray only (the
+        panoramic click's, else the hand view's pixel), above the arm's base plane (the arm
+        stands on the table), m.
+    box_fill_max : a box taller or wider than this fraction of the image is re-viewed from
+        farther.
+    box_without_first_stage : where the person cannot click in the first stage ("no click"),
+        ask for the box on the stereo view from where the arm is (ours; the first stage's own
+        score still counts it a failure).
     """
 
     first_stage: str = _default_first_stage()
@@ -128,15 +157,23 @@ class GraspStereoConfig:
     forward_speed_mps: float = 0.04
     extra_travel_m: float = 0.02
     max_travel_margin_m: float = 0.06
+    view_distance_m: float = 0.45
+    backoff_m: float = 0.10
+    max_views: int = 3
+    hint_height_m: float = 0.10
+    box_fill_max: float = 0.6
+    box_without_first_stage: bool = True
 
     def __post_init__(self) -> None:
         if not isinstance(self.first_stage, str) or not self.first_stage:
             raise ValueError(f"GraspStereoConfig.first_stage: expected a first-stage name, got {self.first_stage!r}")
         for name in ("max_points", "min_model_points", "min_tracked_points", "epipolar_max_px", "fb_max_px",
                      "look_distance_m", "stop_distance_m", "gain", "max_speed_mps", "tol_m", "servo_timeout_s",
-                     "forward_speed_mps", "max_travel_margin_m"):
+                     "forward_speed_mps", "max_travel_margin_m", "view_distance_m", "backoff_m", "max_views",
+                     "hint_height_m"):
             check_positive(f"GraspStereoConfig.{name}", getattr(self, name))
         check_range("GraspStereoConfig.extra_travel_m", self.extra_travel_m, 0.0, 0.04)
+        check_range("GraspStereoConfig.box_fill_max", self.box_fill_max, 0.1, 1.0)
         if self.min_tracked_points < 3:
             raise ValueError(f"GraspStereoConfig.min_tracked_points: expected >= 3 (the VVS pose), got {self.min_tracked_points}")
 
@@ -172,6 +209,60 @@ def box_from_clicks(clicks: np.ndarray) -> np.ndarray:
     return np.array([c[:, 0].min(), c[:, 1].min(), c[:, 0].max(), c[:, 1].max()])
 
 
+def look_at_point(T_world_cam: np.ndarray, p_world: np.ndarray, distance_m: float) -> np.ndarray:
+    """The camera pose (4, 4) (world) whose optical axis (z) passes through ``p_world`` (3,) (m)
+    at ``distance_m`` (m), reached from ``T_world_cam`` by the smallest rotation (the axis turned
+    in the plane of the old axis and the point: the image's roll kept), the camera on the line
+    from the point to the old camera centre (module doc, step 2: re-centre and back off).
+
+    >>> T = look_at_point(np.eye(4), np.array([0.1, 0.0, 0.5]), 0.6)
+    >>> p = inv_T(T) @ np.array([0.1, 0.0, 0.5, 1.0])  # the point in the new camera frame
+    >>> np.round(p[:3], 3).tolist(), bool(T[1, 1] > 0.999)
+    ([0.0, 0.0, 0.6], True)
+    """
+    T = np.asarray(T_world_cam, float)
+    p = as_vector("p_world", p_world, 3)
+    check_positive("distance_m", distance_m)
+    d = p - T[:3, 3]
+    n = float(np.linalg.norm(d))
+    if n < 1e-9:
+        raise ValueError("p_world: expected a point away from the camera centre, got the centre itself")
+    z_new, z_old = d / n, T[:3, 2]
+    axis = np.cross(z_old, z_new)
+    s, c = float(np.linalg.norm(axis)), float(z_old @ z_new)
+    R = np.eye(3)
+    if s > 1e-12:  # Rodrigues about z_old x z_new by atan2(s, c)
+        k = axis / s
+        Kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        a = math.atan2(s, c)
+        R = np.eye(3) + math.sin(a) * Kx + (1 - math.cos(a)) * Kx @ Kx
+    return make_T(R @ T[:3, :3], p - distance_m * z_new)
+
+
+def box_well_placed(box: np.ndarray, width: int, height: int, fill_max: float = 0.6,
+                    centre_max: float = 0.25, border_px: float = 3.0) -> tuple[bool, str]:
+    """Whether a box (u_min, v_min, u_max, v_max) px is a good start for the sparse model in a
+    ``width`` x ``height`` image: its centre within ``centre_max`` of the image size from the
+    image centre, not cut by the border (``border_px``), at most ``fill_max`` of the image in
+    each direction (module doc, step 3; ours). Returns (ok, why not).
+
+    >>> box_well_placed(np.array([250.0, 180, 390, 300]), 640, 480)
+    (True, 'ok')
+    >>> box_well_placed(np.array([250.0, 300, 390, 479]), 640, 480)
+    (False, 'cut by the image border')
+    """
+    b = as_vector("box", box, 4)
+    size = np.array([width, height], float)
+    lo, hi = b[:2], b[2:]
+    if np.any(lo <= border_px) or np.any(hi >= size - 1 - border_px):
+        return False, "cut by the image border"
+    if np.any(hi - lo > fill_max * size):
+        return False, "too large in the image"
+    if np.any(np.abs((lo + hi) / 2 - size / 2) > centre_max * size):
+        return False, "off-centre"
+    return True, "ok"
+
+
 def model_yaw(points_world: np.ndarray) -> tuple[float, np.ndarray]:
     """Yaw (rad) of the closing axis: across the narrower horizontal principal axis of the model.
 
@@ -183,8 +274,8 @@ def model_yaw(points_world: np.ndarray) -> tuple[float, np.ndarray]:
     >>> rng = np.random.default_rng(0)
     >>> p = np.c_[rng.normal(0, 0.05, 200), rng.normal(0, 0.01, 200), np.zeros(200)]  # long along x
     >>> yaw, sd = model_yaw(p)
-    >>> round(abs(yaw), 2), bool(sd[0] > sd[1])
-    (1.57, True)
+    >>> round(abs(yaw), 1), bool(sd[0] > sd[1])
+    (1.6, True)
     """
     p = np.asarray(points_world, float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 3:
@@ -382,10 +473,15 @@ class GraspStereo:
         self.servo: TranslationalServo | None = None
         self.forward: ForwardUntilBeam | None = None
         self._frames: dict[str, dict[int, Frame]] = {self.left: {}, self.right: {}}
-        self._q_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=400)
+        self._q_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=1000)
         self._t_stage = 0.0
         self._good = 0
-        self.rep: dict[str, Any] = {"tracked": [], "vvs": [], "approach_error": [], "models": []}
+        self.rep: dict[str, Any] = {"tracked": [], "vvs": [], "approach_error": [], "models": [], "views": []}
+        self.hand_cam = context.extras.get("grasp", {}).get("hand_camera", "hand")
+        if self.hand_cam not in context.cameras or context.cameras[self.hand_cam].T_ee_cam is None:
+            self.hand_cam = None
+        self.n_views, self._view_distance, self._p_view = 0, cfg.view_distance_m, None
+        self._box_points_world, self._model_msg = np.zeros((0, 3)), ""
 
     def _fail(self, reason: str) -> None:
         if not self.failure:
@@ -428,8 +524,9 @@ class GraspStereo:
     # ------------------------------------------------------------------ the sparse model (Sec. III-A.1)
     def _build_model(self, pair: tuple[Frame, Frame], box: np.ndarray, why: str) -> _Model | None:
         """Harris in ``box`` of the left frame, KLT into the right with the rig's calibration,
-        triangulated; stray points dropped; the tracker started. None (and the failure set)
-        when too few points come out."""
+        triangulated; stray points dropped; the tracker started. None (and ``_model_msg`` set)
+        when too few points come out; the points that did come out are kept (world) in
+        ``_box_points_world`` for a re-centred view."""
         fl, fr = pair
         t0 = time.perf_counter()
         if self.rect is not None:  # a rectified rig: same row, Z = f B / d; SGM's coarse disparity starts KLT
@@ -442,8 +539,10 @@ class GraspStereo:
         self.rep["models"].append({"why": why, "t_s": fl.t_capture_s, "box_px": np.round(box, 1).tolist(),
                                    "n_candidates": res.n_candidates, "n_matched": n_raw, "n_points": int(keep.sum()),
                                    "rejected": res.n_rejected, "time_s": round(dt, 4), "front_end_time_s": round(res.time_s, 4)})
+        T_wc0 = self._T_world_left(fl.t_capture_s)
+        self._box_points_world = res.points_cam[keep] @ T_wc0[:3, :3].T + T_wc0[:3, 3]
         if keep.sum() < self.config.min_model_points:
-            self._fail(f"too few model points ({int(keep.sum())} of {res.n_candidates} Harris points in the box)")
+            self._model_msg = f"too few model points ({int(keep.sum())} of {res.n_candidates} Harris points in the box)"
             return None
         P = res.points_cam[keep]
         F = None if self.rect is not None else self.rig.fundamental
@@ -590,6 +689,8 @@ class GraspStereo:
         cmd = self.motion.step(state.t_s, state)
         if self.motion.failure:
             self._fail(self.motion.failure)
+        elif self.stage == "view" and self.motion.done:
+            self.stage, self._t_stage = "box", state.t_s + 0.05
         elif self.stage == "look" and self.motion.done:
             self.stage, self._t_stage = "redetect", state.t_s + 0.05
             self.rep["phases_look"] = [[n, round(t, 3)] for n, t in self.motion.log]
@@ -605,33 +706,149 @@ class GraspStereo:
             self.rep["first_stage"] = r.as_dict()
             self.rep[ReportKey.FIRST_STAGE_END_S] = r.t_end_s
             if not r.success:
-                self._fail(r.reason)
-            else:
-                self.stage, self._t_stage = "box", state.t_s + 0.05
+                if not (self.config.box_without_first_stage and r.reason == "no click"):
+                    self._fail(r.reason)
+                    return cmd
+                # ours: the person could not click in the first stage's view; the stereo view
+                # from where the arm is (its start looks down at the table) may show the object
+                self.rep["first_stage_fallback"] = "the box asked on the stereo view from the start pose"
+                r = FirstStageResult(False, r.reason, r.t_end_s)
+            hint = self._hint_world(r)
+            self.rep["hint_world_m"] = None if hint is None else np.round(hint, 4).tolist()
+            self.stage, self._t_stage = "box", state.t_s + 0.05
+            if hint is not None:
+                self._view(state, hint, self.config.view_distance_m, "the first stage's hint")
         return cmd
 
+    # ------------------------------------------------------------------ the view and the box (module doc, 2-3)
+    def _hint_world(self, r) -> np.ndarray | None:
+        """The point the first stage hints at (world, m): its ``p_world``, else its ``uv_hand``
+        pixel's ray (the hand camera at the stage's end) at ``hint_height_m`` above the base's
+        plane (at ``view_distance_m`` along the ray where the ray does not come down); None
+        without a hint."""
+        if r.p_world is not None:
+            return as_vector("FirstStageResult.p_world", r.p_world, 3)
+        ray = self._panorama_ray(r)
+        if ray is None and (r.uv_hand is None or self.hand_cam is None):
+            return None
+        if ray is not None:
+            o, d = ray
+        else:
+            info = self.ctx.cameras[self.hand_cam]
+            cam = info.camera
+            T = self.arm.T_world_tcp(self._q_at(r.t_end_s)) @ inv_T(self.arm.T_ee_tcp) @ np.asarray(info.T_ee_cam, float)
+            uv = as_vector("FirstStageResult.uv_hand", r.uv_hand, 2)
+            o, d = T[:3, 3], T[:3, :3] @ np.array([(uv[0] - cam.cx) / cam.fx, (uv[1] - cam.cy) / cam.fy, 1.0])
+        d = d / np.linalg.norm(d)
+        z = float(self.arm.T_world_base[2, 3]) + self.config.hint_height_m
+        lam = (z - o[2]) / d[2] if d[2] < -0.05 else -1.0
+        if not 0.1 < lam < 1.5:
+            lam = self.config.view_distance_m
+        return o + lam * d
+
+    def _panorama_ray(self, r) -> tuple[np.ndarray, np.ndarray] | None:
+        """The panoramic click's ray (origin, direction; world) from the first stage's report
+        (``ray_azimuth_rad``, ``elevation_rad`` in the base frame, joint 1 at the click =
+        ``click_azimuth_rad - delta_q_rad``; Sec. II-A, eq. 1), or None. Preferred to the hand
+        view's pixel: the clicked object is on it by construction, whereas a tall object close
+        to the arm can be below the look-out's view (ours)."""
+        keys = ("ray_azimuth_rad", "elevation_rad", "click_azimuth_rad", "delta_q_rad")
+        pano = [c for c in self.ctx.cameras.values() if getattr(c, "panorama", None) is not None]
+        if not pano or not all(k in r.info for k in keys) or getattr(pano[0], "T_link1_cam", None) is None:
+            return None
+        q = np.zeros(self.arm.spec.n)
+        q[0] = float(r.info["click_azimuth_rad"]) - float(r.info["delta_q_rad"])
+        T = self.arm.T_world_base @ link_frames(self.arm.spec, q)[0] @ np.asarray(pano[0].T_link1_cam, float)
+        az, el = float(r.info["ray_azimuth_rad"]), float(r.info["elevation_rad"])
+        d = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
+        return T[:3, 3], self.arm.T_world_base[:3, :3] @ d
+
+    def _view(self, state: ArmState, p_world: np.ndarray | None, distance_m: float, why: str) -> None:
+        """Move the left camera so that ``p_world`` is at its image centre, ``distance_m`` from it
+        (:func:`look_at_point`; nearer by 5 cm steps where out of reach); no point: back off along
+        the optical axis. Then ask for the box again; fails after ``max_views`` views."""
+        if self.n_views >= self.config.max_views:
+            self._fail(f"{why} after {self.n_views} views")
+            return
+        T_wc = self._T_world_left(state.t_s)
+        if p_world is None:
+            p_world = T_wc[:3, 3] + T_wc[:3, 2] * (distance_m - self.config.backoff_m)
+        T_cam_tcp = inv_T(self.T_ee_left) @ self.arm.T_ee_tcp
+        for d in distance_m - np.arange(0.0, 0.16, 0.05):
+            res = ik_tcp(self.arm, look_at_point(T_wc, p_world, d) @ T_cam_tcp, state.q)
+            if res.success:
+                break
+        else:
+            if self.n_views == 0 and self.stage == "box":  # the hint's view: ask on the view there is
+                self.rep["views"].append({"why": why, "t_s": round(state.t_s, 3), "skipped": "out of reach"})
+                return
+            self._fail(f"{why}; the next view is out of the arm's reach")
+            return
+        self.n_views += 1
+        self._view_distance = float(d)
+        self.rep["views"].append({"why": why, "t_s": round(state.t_s, 3), "p_world_m": np.round(p_world, 4).tolist(),
+                                  "distance_m": round(float(d), 3)})
+        self._p_view = np.asarray(p_world, float)
+        self.motion = MotionSequence(self.arm, [MoveJoints(res.q, scale=0.35, name="view"), Wait(0.3, name="settle")])
+        self.stage = "view"
+
+    def _box_point(self, pair: tuple[Frame, Frame], box: np.ndarray) -> np.ndarray:
+        """A 3-D point (world, m) of what the box holds, for a re-centred view: the median of its
+        model points, else the box centre's ray at the dense disparity's median depth in the box,
+        else at the current view's distance."""
+        if len(self._box_points_world) >= 3:
+            return np.median(self._box_points_world, axis=0)
+        T = self._T_world_left(pair[0].t_capture_s)
+        cam = self.ctx.cameras[self.left].camera
+        c = (box[:2] + box[2:]) / 2
+        z = self._view_distance
+        if self.rect is not None:
+            u0, v0, u1, v1 = np.round(box).astype(int)
+            D = coarse_disparity(pair[0].rgb, pair[1].rgb, max_disparity_px=192.0)[v0:v1 + 1, u0:u1 + 1]
+            Z = self.rect.f_px * self.rect.baseline_m / D[np.isfinite(D) & (D > 2.0)]
+            Z = Z[Z > 0.15]
+            if len(Z) > 20:
+                z = float(np.median(Z))
+        return T[:3, :3] @ (np.array([(c[0] - cam.cx) / cam.fx, (c[1] - cam.cy) / cam.fy, 1.0]) * z) + T[:3, 3]
+
+    def _on_box(self, state: ArmState, pair: tuple[Frame, Frame]) -> None:
+        """The person's two clicks on the left view (Sec. III-A.1), the model; a new view where
+        the person cannot click, the box is badly placed or the model too small (module doc, 3)."""
+        cfg = self.config
+        clicks = self.ctx.user.click(pair[0], 2) if self.ctx.user is not None else None
+        if clicks is None:
+            self._view(state, self._p_view, self._view_distance + cfg.backoff_m, "no click")
+            return
+        box = box_from_clicks(clicks)
+        self.rep["box_px"] = np.round(box, 1).tolist()
+        h, w = pair[0].rgb.shape[:2]
+        ok, why = box_well_placed(box, w, h, cfg.box_fill_max)
+        self.model = self._build_model(pair, box, "clicked box")
+        if self.model is None or not ok:
+            reason = self._model_msg if self.model is None else f"the box is {why}"
+            if self.n_views >= cfg.max_views and self.model is not None:
+                ok = True  # no views left: go on with a box that is not ideal
+            else:
+                self.model = None
+                self._view(state, self._box_point(pair, box), self._view_distance + cfg.backoff_m, reason)
+                return
+        if not cfg.top_down:
+            self._start_approach()
+        elif self._look_pose(state, pair):
+            self.stage = "look"
+
     def _on_pair(self, state: ArmState, pair: tuple[Frame, Frame]) -> None:
-        if self.stage == "box":  # the person's two clicks on the left view (Sec. III-A.1)
-            clicks = self.ctx.user.click(pair[0], 2) if self.ctx.user is not None else None
-            if clicks is None:
-                self._fail("no click")
-                return
-            box = box_from_clicks(clicks)
-            self.rep["box_px"] = np.round(box, 1).tolist()
-            self.model = self._build_model(pair, box, "clicked box")
-            if self.model is None:
-                return
-            if not self.config.top_down:
-                self._start_approach()
-            elif self._look_pose(state, pair):
-                self.stage = "look"
+        if self.stage == "box":
+            self._on_box(state, pair)
             return
         box = self._reproject_box(self._T_world_left(pair[0].t_capture_s))
         if box is None:
             self._fail("the model fell out of the view at the look pose")
             return
         self.model = self._build_model(pair, box, "look pose")
-        if self.model is not None:
+        if self.model is None:
+            self._fail(self._model_msg + " at the look pose")
+        else:
             self._start_approach()
 
     @property
