@@ -35,7 +35,7 @@ from ...servo.panoramic import (
 from ...servo.redundant import ScanGains, epipolar_scan_twist
 from ...spatial import inv_T, look_at_R, make_T
 from ...vision.depth_voting import DepthVoter, DepthVotingConfig
-from .motion import ArmModel, MotionSequence, MoveJoints, ik_tcp
+from .motion import ArmModel, MotionSequence, MoveJoints, ik_tcp, smooth_qd
 
 __all__ = [
     "FIRST_STAGES",
@@ -91,9 +91,18 @@ class FirstStage:
     def reset(self, context: SkillContext) -> None:
         self.ctx = context
         self.result: FirstStageResult | None = None
+        self._qd_prev: np.ndarray | None = None  # the last servo velocity commanded (see _smooth)
 
     def step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
         raise NotImplementedError
+
+    def _smooth(self, qd: np.ndarray) -> np.ndarray:
+        """A servo's joint velocity through :func:`~vismanip.skills.grasp.motion.smooth_qd` (the
+        arm's limits, from the last one this stage commanded)."""
+        prev = self._qd_prev
+        prev = np.zeros_like(qd) if prev is None or prev.shape != qd.shape else prev
+        self._qd_prev = smooth_qd(qd, prev, self.ctx.robot, self.ctx.control_period_s)
+        return self._qd_prev
 
 
 class NoFirstStage(FirstStage):
@@ -401,6 +410,7 @@ class PanoramicStage(FirstStage):
             return self._finish(state, "ok")
         qd = camera_twist_to_qd(self.eye.spec, self.q_ref, self.eye.T_ee_cam, np.array([0, 0, 0, self.omega, 0, 0.0]),
                                 self.q_ref, k_posture=0.0)
+        qd = self._smooth(qd)
         self.q_ref = self.q_ref + qd * self.ctx.control_period_s
         return JointCommand(q=self.q_ref.copy(), qd=qd)
 
@@ -408,7 +418,9 @@ class PanoramicStage(FirstStage):
         self.info["centre_s"] = state.t_s - self.t_phase
         self.info["seen_in_hand"] = self.uv_hand is not None
         self.result = FirstStageResult(True, reason, state.t_s, 1, uv_hand=self.uv_hand, info=self.info)
-        return JointCommand(q=self.q_ref.copy(), qd=np.zeros_like(self.q_ref))
+        # the last servo velocity: whoever takes over decelerates from it within the limits
+        qd = np.zeros_like(self.q_ref) if self._qd_prev is None else self._qd_prev.copy()
+        return JointCommand(q=self.q_ref.copy(), qd=qd)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -554,6 +566,7 @@ class EpipolarStage(FirstStage):
             self.info["far_s"], self.info["far_depth_m"] = dt, z_c
             return self._decide(state)
         qd = camera_twist_to_qd(self.eye.spec, self.q_ref, self.eye.T_ee_cam, cmd.v_cam, self.q_mid)
+        qd = self._smooth(qd)
         self.q_ref = self.q_ref + qd * self.ctx.control_period_s
         return JointCommand(q=self.q_ref.copy(), qd=qd)
 
@@ -610,7 +623,9 @@ class EpipolarStage(FirstStage):
                                            p_world=p, info=self.info)
             return JointCommand(q=self.q_ref.copy(), qd=np.zeros_like(self.q_ref))
         self._uv_end = _project(self.eye.T_world_cam(res.q), self.eye.camera, p[None])[0]
-        self.motion = MotionSequence(self.eye.arm, [MoveJoints(res.q, scale=cfg.move_scale, name="look")])
+        # the look move takes over from the scan's reference, moving as it was
+        self.motion = MotionSequence(self.eye.arm, [MoveJoints(res.q, scale=cfg.move_scale, name="look")],
+                                     q0=self.q_ref, qd0=self._qd_prev)
         self.phase, self.t_phase = "move", state.t_s
         return self.motion.step(state.t_s, state)
 

@@ -18,6 +18,7 @@ import numpy as np
 from ...config import check_choice
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ..options import apply_options
+from .motion import smooth_qd
 from .first_stage import FIRST_STAGES, make_first_stage
 
 __all__ = ["FirstStageSkill", "FirstStageSkillConfig"]
@@ -45,16 +46,23 @@ class FirstStageSkill:
     def reset(self, context: SkillContext) -> None:
         self.stage = make_first_stage(self.config.first_stage)
         self.stage.reset(context)
+        self.ctx = context
         self.q_hold: np.ndarray | None = None
+        self.qd_hold: np.ndarray | None = None
 
     def step(self, state: ArmState, frames: Sequence[Frame]) -> JointCommand:
         if self.stage.result is None:
             cmd = self.stage.step(state, frames)
             if self.stage.result is not None and cmd.q is not None:
                 self.q_hold = np.asarray(cmd.q, dtype=float).copy()
+                self.qd_hold = np.zeros_like(self.q_hold) if cmd.qd is None else np.asarray(cmd.qd, dtype=float).copy()
             return cmd
-        q = self.q_hold if self.q_hold is not None else state.q
-        return JointCommand(q=q, qd=np.zeros_like(q))
+        if self.q_hold is None:
+            return JointCommand(q=state.q, qd=np.zeros_like(state.q))
+        # come to rest within the arm's limits from the stage's last servo velocity
+        self.qd_hold = smooth_qd(np.zeros_like(self.qd_hold), self.qd_hold, self.ctx.robot, self.ctx.control_period_s)
+        self.q_hold = self.q_hold + self.qd_hold * self.ctx.control_period_s
+        return JointCommand(q=self.q_hold.copy(), qd=self.qd_hold.copy())
 
     def report(self) -> dict[str, Any]:
         r = self.stage.result

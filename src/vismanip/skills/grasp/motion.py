@@ -66,11 +66,33 @@ def ik_tcp(arm: ArmModel, T_world_tcp: np.ndarray, q_seed: np.ndarray, settings:
                     settings=settings)
 
 
+def smooth_qd(qd: np.ndarray, qd_prev: np.ndarray, spec: RobotSpec, dt: float, scale: float = 0.5) -> np.ndarray:
+    """A velocity servo's joint velocities (n,) made fit for the arm: scaled down together to
+    ``scale`` of the velocity limits (the direction kept), then changed from ``qd_prev`` by at
+    most ``scale`` of the acceleration limits over ``dt`` (the jerk stays below
+    ``scale * qdd_max / dt``). Servo laws command steps (a new image every frame period); the
+    arm's limit filter would clip them, and count it.
+
+    >>> from vismanip.robot.models import get_robot
+    >>> panda = get_robot("panda")
+    >>> qd = smooth_qd(np.full(7, 10.0), np.zeros(7), panda, 0.004)
+    >>> bool(np.all(np.abs(qd) <= 0.5 * panda.qdd_max * 0.004 + 1e-12))
+    True
+    """
+    qd = np.asarray(qd, dtype=float)
+    ratio = float(np.max(np.abs(qd) / (scale * spec.qd_max)))
+    if ratio > 1.0:
+        qd = qd / ratio
+    step = scale * spec.qdd_max * dt
+    return np.asarray(qd_prev, dtype=float) + np.clip(qd - qd_prev, -step, step)
+
+
 class Phase:
     """One step of a motion: :meth:`start` once, then :meth:`step` every period until done."""
 
     name = "phase"
     failure: str = ""
+    qd_start: np.ndarray | None = None  # the reference's velocity when the phase starts (set by the sequence)
 
     def start(self, arm: ArmModel, t: float, q_ref: np.ndarray, state: ArmState) -> None:
         self.t0 = t
@@ -98,7 +120,7 @@ class MoveJoints(Phase):
     def start(self, arm, t, q_ref, state) -> None:
         super().start(arm, t, q_ref, state)
         self.otg = OnlineTrajectory(arm.spec.n, arm.period_s, OTGLimits.from_spec(arm.spec, scale=self.scale))
-        self.otg.reset(q_ref)
+        self.otg.reset(q_ref, self.qd_start)
 
     def step(self, arm, t, state):
         ok = self.otg.step(self.q_target, np.zeros_like(self.q_target))
@@ -238,10 +260,16 @@ class Shake(Phase):
 
 @dataclass
 class MotionSequence:
-    """Runs phases in order (module doc); ``log`` holds (phase name, start time) pairs."""
+    """Runs phases in order (module doc); ``log`` holds (phase name, start time) pairs.
+
+    ``q0`` / ``qd0``: the reference (and its velocity) the sequence starts from, when it takes
+    over from a servo that was moving the arm (default: the measured joints, at rest).
+    """
 
     arm: ArmModel
     phases: list[Phase]
+    q0: np.ndarray | None = None
+    qd0: np.ndarray | None = None
     log: list[tuple[str, float]] = field(default_factory=list)
     failure: str = ""
     _k: int = -1
@@ -272,7 +300,9 @@ class MotionSequence:
 
     def step(self, t: float, state: ArmState) -> JointCommand:
         if self._q_ref is None:
-            self._q_ref = state.q.copy()
+            self._q_ref = state.q.copy() if self.q0 is None else np.asarray(self.q0, dtype=float).copy()
+            if self.qd0 is not None and self.phases:
+                self.phases[0].qd_start = np.asarray(self.qd0, dtype=float).copy()
             self._next(t, state)
         if self.done:
             return self._command(self._q_ref, np.zeros_like(self._q_ref))
