@@ -18,8 +18,8 @@ import numpy as np
 from ...config import check_choice
 from ...runtime import ArmState, Frame, JointCommand, ReportKey, SkillContext
 from ..options import apply_options
-from .motion import smooth_qd
 from .first_stage import FIRST_STAGES, make_first_stage
+from .motion import smooth_qd
 
 __all__ = ["FirstStageSkill", "FirstStageSkillConfig"]
 

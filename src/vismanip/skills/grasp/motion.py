@@ -59,7 +59,10 @@ class ArmModel:
         return self.T_world_base @ fk(self.spec, q) @ self.T_ee_tcp
 
 
-def ik_tcp(arm: ArmModel, T_world_tcp: np.ndarray, q_seed: np.ndarray, settings: IKSettings = IKSettings(max_iterations=300)):
+_IK_POSE = IKSettings(max_iterations=300)
+
+
+def ik_tcp(arm: ArmModel, T_world_tcp: np.ndarray, q_seed: np.ndarray, settings: IKSettings = _IK_POSE):
     """IK of a world TCP pose (6-D task) from ``q_seed``; the :class:`~vismanip.robot.ik.IKResult`."""
     T_base = inv_T(arm.T_world_base) @ T_world_tcp
     return solve_ik(arm.spec, IKTarget(p=T_base[:3, 3], R=T_base[:3, :3], T_ee_tool=arm.T_ee_tcp), q_seed, q_preferred=q_seed,
