@@ -29,7 +29,13 @@ from ..bench.campaign import run_recorded_trial
 from ..bench.scenario import load_scenario
 from ..runtime import ReportKey
 from ..skills import SKILLS, skill_names
-from ._common import add_object_options, console, parse_options, scenario_with_objects, write_json
+from ._common import (
+    add_object_options,
+    console,
+    parse_options,
+    scenario_with_objects,
+    write_json,
+)
 
 NAME = "grasp"
 HELP = "grasp an unmodelled object from a cluttered table after one click (SAM system, papers/001), with video"

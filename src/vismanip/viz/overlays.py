@@ -15,12 +15,13 @@ frame period) and the clicks of any earlier time (a person's click stays on scre
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import cv2
 import numpy as np
 
-__all__ = ["overlay_drawer", "draw_overlay"]
+__all__ = ["draw_overlay", "overlay_drawer"]
 
 _COLOURS = {"click": (255, 40, 40), "box": (255, 200, 0), "points": (0, 255, 120), "line": (0, 200, 255), "conic": (255, 0, 255)}
 
@@ -70,9 +71,7 @@ def overlay_drawer(overlays: Sequence[dict], camera: str, period_s: float):
         t = frame.t_capture_s
         for o in mine:
             ot = float(o.get("t_capture_s", -1.0))
-            if o in clicks and ot <= t + 1e-9:
-                draw_overlay(out, o["kind"], o["data"])
-            elif abs(ot - t) <= period_s / 2:
+            if o in clicks and ot <= t + 1e-9 or abs(ot - t) <= period_s / 2:
                 draw_overlay(out, o["kind"], o["data"])
         return out
 
