@@ -156,17 +156,18 @@ def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: J
     # and bears squarely (antipodal): the object's extreme along the closing axis is about the
     # same on both halves of each pad's face, i.e. the faces the pads touch are square to the
     # axis within ``max_face_slope`` (a corner cut across has faces at an angle and squeezes out)
-    # -- across the pad (b) and along it (h): a round object held below its equator squeezes
-    # out upward
-    for coord, half in ((b, jaw.pad_width_m / 2.0), (h, jaw.pad_height_m / 2.0)):
-        ext = []
-        for side in (coord < 0, coord >= 0):
-            sel = between & side
-            ext.append((np.where(sel, a, -np.inf).max(axis=1), np.where(sel, a, np.inf).min(axis=1)))
-        with np.errstate(invalid="ignore"):  # a half with no point: inf - inf, not square
-            slope_hi = np.abs(ext[1][0] - ext[0][0]) / half
-            slope_lo = np.abs(ext[1][1] - ext[0][1]) / half
-            spans &= (slope_hi < jaw.max_face_slope) & (slope_lo < jaw.max_face_slope)
+    ext_b = _half_extents(a, b, between)
+    with np.errstate(invalid="ignore"):  # a half with no point: inf - inf, not square
+        slope_hi = np.abs(ext_b[1][0] - ext_b[0][0]) / (jaw.pad_width_m / 2.0)
+        slope_lo = np.abs(ext_b[1][1] - ext_b[0][1]) / (jaw.pad_width_m / 2.0)
+        spans &= (slope_hi < jaw.max_face_slope) & (slope_lo < jaw.max_face_slope)
+    # along the pads' height: faces that lean so that the object widens upward under both pads
+    # squeeze it up and out of the jaw (a round object held below its equator); leaning the
+    # other way (a wedge, a bottle's shoulder) presses it onto the table, which holds
+    ext_h = _half_extents(a, h, between)
+    with np.errstate(invalid="ignore"):
+        widen = ((ext_h[1][0] - ext_h[0][0]) + (ext_h[0][1] - ext_h[1][1])) / (jaw.pad_height_m / 2.0)
+        spans &= widen < jaw.max_face_slope
     fits = (count >= 3) & spans & (np.maximum(np.abs(a_max), np.abs(a_min)) < half_open - jaw.clearance_m)
     finger_col = ((np.abs(a) >= half_open) & (np.abs(a) < half_open + jaw.finger_thickness_m)
                   & (np.abs(b) < jaw.pad_width_m / 2.0 + 0.003) & (h > -jaw.pad_height_m / 2.0))
@@ -175,6 +176,16 @@ def _evaluate(pts: np.ndarray, centres: np.ndarray, yaw: float, z: float, jaw: J
     if obstacles is not None and len(obstacles):
         ok &= _hand_free(obstacles, centres, d, n, z, jaw)
     return ok, a_max - a_min, np.abs(a_max + a_min) / 2.0, count
+
+
+def _half_extents(a: np.ndarray, coord: np.ndarray, between: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(max a, min a) of the points between the pads on each half of the pads' face split by
+    ``coord`` (negative half first): (M,) arrays, -inf / inf where a half holds no point."""
+    out = []
+    for side in (coord < 0, coord >= 0):
+        sel = between & side
+        out.append((np.where(sel, a, -np.inf).max(axis=1), np.where(sel, a, np.inf).min(axis=1)))
+    return out
 
 
 def _hand_free(obstacles: np.ndarray, centres: np.ndarray, d: np.ndarray, n: np.ndarray, z: float, jaw: JawGeometry) -> np.ndarray:
