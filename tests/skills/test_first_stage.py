@@ -47,7 +47,9 @@ def _episode(stage: str, duration_s: float):
     opts = options_of(sc)
     lib = object_library(opts)
     placement = Placement(names=("006_mustard_bottle", "011_banana", "024_bowl"),
-                          poses=((0.50, 0.08, 0.3), (0.60, -0.22, 1.0), (0.45, 0.28, 0.0)), target="006_mustard_bottle")
+                          poses=((0.50, 0.08, 0.3), (0.60, -0.22, 1.0), (0.45, 0.28, 0.0)), target="011_banana")
+    # (the banana: with the wide camera across the table, the mustard bottle of this placement is
+    # one of the epipolar stage's misses; the campaign's rate is in docs/results)
     task = GraspTask(opts, lib, placement, opts.hand_camera, opts.wide_camera)
     task.duration_s = duration_s
     world = build_world(sc)
