@@ -334,6 +334,10 @@ def _robust_inliers(p: np.ndarray, k: float = 3.0) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------- phases
+#: the TCP's acceleration in the servoed approach and the forward motion, m/s^2
+_ACC_MPS2 = 0.5
+
+
 class TranslationalServo(Phase):
     """The translational approach (Sec. III-A.2, Fig. 10): ``v = -lambda e``, orientation fixed.
 
@@ -355,6 +359,7 @@ class TranslationalServo(Phase):
         super().start(arm, t, q_ref, state)
         T = arm.T_world_tcp(q_ref)
         self.R, self.p_ref = T[:3, :3].copy(), T[:3, 3].copy()
+        self.v_prev = np.zeros(3)
 
     def step(self, arm, t, state):
         q, zero = self.q_ref.copy(), np.zeros_like(self.q_ref)
@@ -370,6 +375,13 @@ class TranslationalServo(Phase):
         s = float(np.linalg.norm(v))
         if s > self.vmax:
             v *= self.vmax / s
+        # the TCP's velocity changes by at most _ACC_MPS2 * dt a period: the law's steps (a new
+        # stereo frame, the start) would otherwise trip the arm's acceleration and jerk limits
+        dv = v - self.v_prev
+        n = float(np.linalg.norm(dv))
+        if n > _ACC_MPS2 * arm.period_s:
+            v = self.v_prev + dv * (_ACC_MPS2 * arm.period_s / n)
+        self.v_prev = v
         res = ik_tcp(arm, make_T(self.R, p + v * arm.period_s), self.q_ref, _IK_STREAM)
         if not res.success and res.position_error_m > 0.005:
             self.failure = f"the approach left the arm's reach (IK {res.reason})"
@@ -397,6 +409,7 @@ class ForwardUntilBeam(Phase):
         T = arm.T_world_tcp(q_ref)
         self.R, self.p0, self.axis = T[:3, :3].copy(), T[:3, 3].copy(), T[:3, 2].copy()
         self.s = 0.0
+        self.sd = 0.0
 
     def step(self, arm, t, state):
         zero = np.zeros_like(self.q_ref)
@@ -411,7 +424,10 @@ class ForwardUntilBeam(Phase):
                 self.on_done(arm.T_world_tcp(self.q_ref)[:3, 3].copy())
                 self.on_done = None
             return self.q_ref.copy(), zero, True
-        self.s = min(limit, self.s + self.speed * arm.period_s)
+        # a trapezoid in the travel: accelerate at _ACC_MPS2, cruise, and brake to stop at the limit
+        brake = math.sqrt(max(0.0, 2.0 * _ACC_MPS2 * (limit - self.s)))
+        self.sd = min(self.speed, self.sd + _ACC_MPS2 * arm.period_s, brake)
+        self.s = min(limit, self.s + max(self.sd, 1e-4) * arm.period_s)
         res = ik_tcp(arm, make_T(self.R, self.p0 + self.s * self.axis), self.q_ref, _IK_STREAM)
         if not res.success and res.position_error_m > 0.005:
             self.failure = f"the forward motion left the arm's reach (IK {res.reason})"
