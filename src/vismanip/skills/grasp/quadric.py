@@ -116,7 +116,7 @@ from .protocol import lift_hold_shake, protocol_of
 __all__ = ["DescendUntilBeam", "GraspQuadric", "GraspQuadricConfig", "jaw_volume_points", "occupied_fraction", "rim_grasp"]
 
 log = logging.getLogger(__name__)
-_IK_STEP = IKSettings(max_iterations=20, tol_position_m=2e-4, tol_angle_rad=2e-3)  # one small step of a line
+_IK_STEP = IKSettings(max_iterations=50, tol_position_m=1e-6, tol_angle_rad=1e-5)  # one small step of a line (tight: see motion._IK_STREAM)
 
 
 @dataclass(frozen=True)
@@ -404,6 +404,7 @@ class DescendUntilBeam(Phase):
         super().start(arm, t, q_ref, state)
         T = arm.T_world_tcp(q_ref)
         self.R, self.p = T[:3, :3].copy(), T[:3, 3].copy()
+        self.vz = 0.0
 
     def step(self, arm, t, state):
         zero = np.zeros_like(self.q_ref)
@@ -418,7 +419,11 @@ class DescendUntilBeam(Phase):
             self.lift.p_to = self.p + np.array([0.0, 0.0, self.lift_m])
             return self.q_ref.copy(), zero, True
         p = self.p.copy()
-        p[2] = max(z_end, p[2] - self.speed * arm.period_s)
+        # a trapezoid: accelerate at 0.5 m/s^2, cruise, brake to stop at z_end (a constant speed
+        # from rest, and an instant stop, trip the arm's acceleration and jerk limits)
+        acc = 0.5
+        self.vz = min(self.speed, self.vz + acc * arm.period_s, math.sqrt(2.0 * acc * max(0.0, p[2] - z_end)))
+        p[2] = max(z_end, p[2] - max(self.vz, 1e-4) * arm.period_s)
         res = ik_tcp(arm, make_T(self.R, p), self.q_ref, _IK_STEP)
         if not res.success and res.position_error_m > 0.005:
             self.failure = f"the descent left the arm's reach (IK {res.reason})"
