@@ -48,6 +48,7 @@ from ..camera.pinhole import PinholeCamera
 from ..config import check_interval, check_positive, check_range
 from ..errors import ConfigError
 from ..types import as_vector
+from .images import as_gray
 
 __all__ = ["DepthEstimate", "DepthVoter", "DepthVotingConfig", "ViewVotes", "vote_depth"]
 
@@ -146,13 +147,6 @@ class DepthEstimate:
     point_c1: np.ndarray = field(repr=False)
 
 
-def _gray(image: np.ndarray, name: str) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8 or img.ndim not in (2, 3):
-        raise ValueError(f"{name}: expected a (H, W) or (H, W, 3) uint8 image, got {img.dtype} {img.shape}")
-    return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if img.ndim == 3 else img
-
-
 class DepthVoter:
     """Accumulates the depth votes of the eye-in-hand views of a scan (module doc).
 
@@ -168,7 +162,7 @@ class DepthVoter:
                  config: DepthVotingConfig = DepthVotingConfig()) -> None:
         self.config, self.camera1 = config, camera1
         self.click_uv = as_vector("click_uv", click_uv, 2)
-        gray = _gray(reference, "reference")
+        gray = as_gray("reference", reference)
         mask = np.zeros(gray.shape, np.uint8)
         cv2.circle(mask, (round(self.click_uv[0]), round(self.click_uv[1])),
                    round(config.region_radius_px), 255, -1)
@@ -185,7 +179,7 @@ class DepthVoter:
 
     def add_view(self, image: np.ndarray, camera2: PinholeCamera, T_c2_c1: np.ndarray) -> ViewVotes:
         """Match one eye-in-hand view (pose ``T_c2_c1``: camera 1 in camera 2, m) and keep its votes."""
-        gray = _gray(image, "image")
+        gray = as_gray("image", image)
         votes = ViewVotes(0, np.zeros(0), np.zeros(0), np.zeros((0, 2)))
         if self.n_reference >= 1:
             kps, desc = self._sift.detectAndCompute(gray, None)

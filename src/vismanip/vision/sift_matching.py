@@ -33,6 +33,7 @@ import cv2
 import numpy as np
 
 from ..config import check_positive, check_range
+from .images import as_gray
 
 __all__ = ["HomographyResult", "RegionMatches", "SiftConfig", "match_homography", "match_region", "region_mask"]
 
@@ -123,17 +124,6 @@ class HomographyResult:
         return int(np.count_nonzero(self.inliers))
 
 
-def _gray(name: str, image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"{name}: expected a uint8 image, got dtype {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
-    raise ValueError(f"{name}: expected shape (H, W) or (H, W, 3), got {img.shape}")
-
-
 def region_mask(shape: tuple[int, int], region=None) -> np.ndarray | None:
     """The uint8 mask (H, W) of ``region`` (None, a box or a mask) for an image of ``shape``.
 
@@ -181,7 +171,7 @@ def match_region(reference: np.ndarray, candidate: np.ndarray, region=None, conf
     :class:`RegionMatches`.
     """
     cfg = config or SiftConfig()
-    ref, cand = _gray("reference", reference), _gray("candidate", candidate)
+    ref, cand = as_gray("reference", reference), as_gray("candidate", candidate)
     sift = cv2.SIFT_create(nfeatures=int(cfg.n_features), contrastThreshold=cfg.contrast_threshold)
     kr, dr = _describe(sift, ref, region_mask(ref.shape, region), cfg.root_sift)
     kc, dc = _describe(sift, cand, region_mask(cand.shape, candidate_region), cfg.root_sift)

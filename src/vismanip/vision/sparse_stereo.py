@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 
 from ..config import check_positive, check_range
 from ..spatial import inv_T, skew
+from .images import as_gray
 
 __all__ = [
     "RectifiedRig",
@@ -214,17 +215,6 @@ class SparseStereoResult:
         return self.n_points > 0
 
 
-def _gray(name: str, image: np.ndarray) -> np.ndarray:
-    img = np.asarray(image)
-    if img.dtype != np.uint8:
-        raise ValueError(f"{name}: expected a uint8 image, got dtype {img.dtype}")
-    if img.ndim == 2:
-        return img
-    if img.ndim == 3 and img.shape[2] == 3:
-        return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
-    raise ValueError(f"{name}: expected shape (H, W) or (H, W, 3), got {img.shape}")
-
-
 def _box_mask(shape: tuple[int, int], box) -> np.ndarray:
     if box is None:
         return np.full(shape, 255, np.uint8)
@@ -264,7 +254,7 @@ def harris_points(image: np.ndarray, box=None, config: SparseStereoConfig | None
     (4, True)
     """
     cfg = config or SparseStereoConfig()
-    gray = _gray("image", image)
+    gray = as_gray("image", image)
     mask = _box_mask(gray.shape, box)
     pts = cv2.goodFeaturesToTrack(
         gray, maxCorners=int(cfg.max_points), qualityLevel=cfg.quality_level, minDistance=cfg.min_distance_px,
@@ -312,7 +302,7 @@ def klt_forward_backward(
     fb_error_px : (N,) distance from ``uv_a`` to the back-tracked point, px (inf where lost).
     """
     cfg = config or SparseStereoConfig()
-    a, b = _gray("image_a", image_a), _gray("image_b", image_b)
+    a, b = as_gray("image_a", image_a), as_gray("image_b", image_b)
     if a.shape != b.shape:
         raise ValueError(f"image_b: expected the size of image_a {a.shape}, got {b.shape}")
     uv_a = np.asarray(uv_a, float).reshape(-1, 2)
@@ -354,7 +344,7 @@ def coarse_disparity(left: np.ndarray, right: np.ndarray, max_disparity_px: floa
     converges from a few tens of px at most, and locks onto the wrong square of a repetitive
     texture such as a chessboard; SGM's smoothness term resolves that).
     """
-    gl, gr = _gray("left", left), _gray("right", right)
+    gl, gr = as_gray("left", left), as_gray("right", right)
     check_positive("max_disparity_px", max_disparity_px)
     check_range("scale", scale, 0.05, 1.0)
     ls = cv2.resize(gl, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
@@ -391,7 +381,7 @@ def _guess(gl, gr, uv_l, guess, cfg: SparseStereoConfig) -> np.ndarray | None:
 
 def _match(left, right, box, cfg: SparseStereoConfig, guess_disparity):
     """Harris in left, KLT into right with the forward-backward and image checks."""
-    gl, gr = _gray("left", left), _gray("right", right)
+    gl, gr = as_gray("left", left), as_gray("right", right)
     if gl.shape != gr.shape:
         raise ValueError(f"right: expected the size of left {gl.shape}, got {gr.shape}")
     uv_l = harris_points(gl, box, cfg)
@@ -558,7 +548,7 @@ class StereoKLTTracker:
     def __init__(self, left, right, uv_left, uv_right, config: SparseStereoConfig | None = None,
                  rectified: bool = False, F: np.ndarray | None = None) -> None:
         self.config = config or SparseStereoConfig()
-        self._l, self._r = _gray("left", left), _gray("right", right)
+        self._l, self._r = as_gray("left", left), as_gray("right", right)
         ul, ur = np.asarray(uv_left, float).reshape(-1, 2), np.asarray(uv_right, float).reshape(-1, 2)
         if ul.shape != ur.shape:
             raise ValueError(f"uv_right: expected the shape of uv_left {ul.shape}, got {ur.shape}")
@@ -583,7 +573,7 @@ class StereoKLTTracker:
     def update(self, left, right) -> StereoTrackResult:
         """Track the valid points into the new ``left``, ``right`` images."""
         t0 = time.perf_counter()
-        gl, gr = _gray("left", left), _gray("right", right)
+        gl, gr = as_gray("left", left), as_gray("right", right)
         idx = np.flatnonzero(self.valid)
         keep = self.valid.copy()
         counts = {r: 0 for r in self.n_lost_total}
