@@ -14,16 +14,24 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 import mujoco
+import numpy as np
 
 from ..camera.pinhole import PinholeCamera
 from ..runtime import CameraInfo, Frame
 from ..spatial import T_MJCAM_CAM
 from .config import CameraConfig
 
-__all__ = ["SimCamera", "intrinsics_of", "capture_schedule"]
+__all__ = ["SimCamera", "intrinsics_of", "capture_schedule", "optical_pose"]
+
+
+def optical_pose(data, camera_id: int) -> np.ndarray:
+    """T_world_cam (4, 4) of MuJoCo camera ``camera_id`` now: its optical frame (x right, y down,
+    z forward), from the camera's MuJoCo frame (looking along -z)."""
+    T = np.eye(4)
+    T[:3, :3] = data.cam_xmat[camera_id].reshape(3, 3)
+    T[:3, 3] = data.cam_xpos[camera_id]
+    return T @ T_MJCAM_CAM
 
 
 def intrinsics_of(cfg: CameraConfig) -> PinholeCamera:
@@ -157,11 +165,7 @@ class SimCamera:
 
     def _pose_now(self, data) -> np.ndarray:
         """True pose (4, 4) of the optical frame in the world now (for the bench's camera path)."""
-        cid = mujoco.mj_name2id(data.model, mujoco.mjtObj.mjOBJ_CAMERA, self.cfg.name)
-        T = np.eye(4)
-        T[:3, :3] = data.cam_xmat[cid].reshape(3, 3)
-        T[:3, 3] = data.cam_xpos[cid]
-        return T @ T_MJCAM_CAM
+        return optical_pose(data, mujoco.mj_name2id(data.model, mujoco.mjtObj.mjOBJ_CAMERA, self.cfg.name))
 
     def _finish(self, p: _Pending, data) -> Frame:
         c = self.cfg

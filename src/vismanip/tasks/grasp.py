@@ -37,6 +37,7 @@ import numpy as np
 from ..config import check_choice, check_nonnegative, check_positive, from_dict
 from ..errors import ConfigError
 from ..runtime import ReportKey
+from ..sim.camera import optical_pose
 from ..sim.franka_hand import (
     HAND_PAD_GEOMS,
     FrankaHandConfig,
@@ -338,13 +339,7 @@ class GraspTask:
         return False
 
     def _camera_pose(self, world: World) -> np.ndarray:
-        from ..spatial import T_CAM_MJCAM
-
-        d = world.data
-        T = np.eye(4)
-        T[:3, :3] = d.cam_xmat[self._hand_cam].reshape(3, 3)
-        T[:3, 3] = d.cam_xpos[self._hand_cam]
-        return T @ np.linalg.inv(T_CAM_MJCAM)
+        return optical_pose(world.data, self._hand_cam)
 
     def _in_hand_view(self, world: World, t: float) -> bool | None:
         """Was the target entirely inside the eye-in-hand view at ``t``? (None: no snapshot)."""
