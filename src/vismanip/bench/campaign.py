@@ -79,6 +79,7 @@ class TrialResult:
     skill_report: dict[str, Any]
     task: dict[str, Any]
     metrics: dict[str, Any] = field(default_factory=dict)
+    link: dict[str, Any] | None = None  # a trial across the link: its counters (bench/link_trial.py)
 
     @property
     def throw(self) -> dict[str, Any]:
@@ -96,10 +97,11 @@ def _trial_task(scenario: Scenario, index: int, seed: int) -> tuple[EpisodeTask,
 
 def _episode(
     scenario: Scenario, skill_name: str, task: EpisodeTask, rng: np.random.Generator, world: World,
-    record: bool, skill_options: dict[str, Any] | None, observer_rate_hz: float = 30.0,
+    record: bool, skill_options: dict[str, Any] | None, observer_rate_hz: float = 30.0, skill=None,
 ) -> EpisodeResult:
     kind = task_kind(scenario)
-    skill = make_skill(skill_name, **(skill_options or {}))
+    if skill is None:
+        skill = make_skill(skill_name, **(skill_options or {}))
     q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
     return run_episode(
         world, skill, task, rng=rng, q0=q0, record=record, observer_rate_hz=observer_rate_hz,
@@ -116,14 +118,16 @@ def run_trial(
     record: bool = False,
     skill_options: dict[str, Any] | None = None,
     observer_rate_hz: float = 30.0,
+    skill=None,
 ) -> tuple[TrialResult, EpisodeResult]:
     """Run trial ``index`` of the campaign (see module doc); ``skill_options`` are passed to the
     skill's constructor (e.g. ``use_radius=False`` for an ablation); a recorded trial keeps the
-    outside view at ``observer_rate_hz``."""
+    outside view at ``observer_rate_hz``. ``skill``: a ready skill object to run instead of a
+    new ``skill_name`` (the arm server's stand-in for a skill in another process)."""
     kind = task_kind(scenario)
     task, rng = _trial_task(scenario, index, seed)
     world = world or build_world(scenario)
-    ep = _episode(scenario, skill_name, task, rng, world, record, skill_options, observer_rate_hz)
+    ep = _episode(scenario, skill_name, task, rng, world, record, skill_options, observer_rate_hz, skill)
     metrics = {k: v for k, v in ep.metrics.items() if k != "truth"}
     metrics.update(kind.trial_metrics(scenario, ep))
     tr = TrialResult(
@@ -197,6 +201,7 @@ class CampaignResult:
     wall_s: float
     per_trial: list[TrialResult] = field(default_factory=list)
     skill_options: dict[str, Any] = field(default_factory=dict)
+    link: dict[str, Any] | None = None  # how the skill and the arm were joined (None: one process)
 
     @property
     def success_rate(self) -> float:
@@ -218,6 +223,19 @@ class CampaignResult:
         for k in keys:
             out[f"{k}_s"] = median_or_none([t.timing_s.get(k) for t in self.per_trial])
         return out
+
+    def link_summary(self) -> dict[str, Any]:
+        """The link's options and its counters summed over the trials."""
+        stats = [t.link for t in self.per_trial if t.link]
+        total = {k: int(sum(s[k] for s in stats)) for k in ("cycles", "stale_commands", "missed_periods", "overruns")}
+        dropped: dict[str, int] = {}
+        for s in stats:
+            for end in ("arm_endpoint", "skill_endpoint"):
+                for reason, n in s[end]["dropped"].items():
+                    dropped[reason] = dropped.get(reason, 0) + n
+        return {**self.link, **total, "links_lost": sum(bool(s["link_lost"]) for s in stats),
+                "dropped": dict(sorted(dropped.items())),
+                "round_trip_ms_median": median_or_none([s["round_trip_ms_median"] for s in stats])}
 
     def as_dict(self) -> dict[str, Any]:
         kind = get_task_kind(self.task)
@@ -253,9 +271,11 @@ class CampaignResult:
                     "skill_report": t.skill_report,
                     "task": t.task,
                     "metrics": t.metrics,
+                    **({"link": t.link} if t.link is not None else {}),
                 }
                 for t in self.per_trial
             ],
+            **({"link": self.link_summary()} if self.link else {}),
             **(kind.summary([t.metrics for t in self.per_trial]) or {}),
         }
 
@@ -268,6 +288,7 @@ def run_campaign(
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
     skill_options: dict[str, Any] | None = None,
+    link=None,
 ) -> CampaignResult:
     """Run ``trials`` episodes of ``scenario`` with ``skill_name`` (default: the scenario's).
 
@@ -276,6 +297,9 @@ def run_campaign(
     workers : number of processes (1 runs in this process).
     progress : called with (done, total) after each trial.
     skill_options : keyword arguments of the skill's constructor (ablations).
+    link : a :class:`vismanip.bench.link_trial.LinkOptions`: run the skill here and the arm in a
+        ``vismanip arm-server`` process, joined by the UDP link (trials one after another;
+        ``workers`` is then ignored). None: skill and arm in one process.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
@@ -287,7 +311,12 @@ def run_campaign(
         raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
     t0 = time.perf_counter()
     results: list[TrialResult] = []
-    if workers == 1:
+    if link is not None:
+        from .link_trial import run_linked_campaign_trials
+
+        workers = 1
+        results = run_linked_campaign_trials(link, skill_name, trials, seed, skill_options, progress)
+    elif workers == 1:
         world = build_world(scenario)
         for i in range(trials):
             results.append(run_trial(scenario, skill_name, i, seed, world, skill_options=skill_options)[0])
@@ -320,4 +349,5 @@ def run_campaign(
         wall_s=time.perf_counter() - t0,
         per_trial=results,
         skill_options=dict(skill_options or {}),
+        link=None if link is None else link.as_dict(),
     )

@@ -69,10 +69,10 @@ def parse_options(items: list[str] | None) -> dict[str, Any]:
 
 
 def campaign_with_progress(scenario: Scenario, skill: str, trials: int, seed: int, workers: int, quiet: bool = False,
-                           skill_options: dict[str, Any] | None = None) -> CampaignResult:
-    """Run a campaign with a rich progress bar (on the terminal)."""
+                           skill_options: dict[str, Any] | None = None, link=None) -> CampaignResult:
+    """Run a campaign with a rich progress bar (on the terminal); ``link``: see :func:`run_campaign`."""
     if quiet:
-        return run_campaign(scenario, skill, trials=trials, seed=seed, workers=workers, skill_options=skill_options)
+        return run_campaign(scenario, skill, trials=trials, seed=seed, workers=workers, skill_options=skill_options, link=link)
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/] / {skill}"),
         BarColumn(),
@@ -85,7 +85,7 @@ def campaign_with_progress(scenario: Scenario, skill: str, trials: int, seed: in
         task = progress.add_task("trials", total=trials)
         return run_campaign(
             scenario, skill, trials=trials, seed=seed, workers=workers,
-            progress=lambda done, total: progress.update(task, completed=done), skill_options=skill_options,
+            progress=lambda done, total: progress.update(task, completed=done), skill_options=skill_options, link=link,
         )
 
 

@@ -48,7 +48,31 @@ def register(parser: argparse.ArgumentParser) -> None:
         "values are JSON (numbers, true/false) or strings",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--link", choices=("none", "udp"), default="none",
+        help="udp: run the skill in this process and the arm in a `vismanip arm-server` process, joined by the UDP "
+        "link (lock-step: the same outcomes as in one process; trials one after another, --workers ignored)",
+    )
+    parser.add_argument("--sign", action="store_true", help="with --link udp: HMAC-SHA256 on every link packet")
+    parser.add_argument("--realtime", action="store_true",
+                        help="with --link udp: the arm server paces simulated time by the wall clock and counts missed periods")
+    parser.add_argument("--max-age-s", type=float, default=0.02, metavar="S",
+                        help="with --link udp: a command older than this is not applied, the arm holds (default 0.02 s)")
     add_object_options(parser)
+
+
+def _link_options(args: argparse.Namespace):
+    if args.link == "none":
+        if args.sign or args.realtime:
+            raise ValueError("--sign/--realtime: only with --link udp")
+        return None
+    from ..bench.link_trial import LinkOptions
+
+    objects = [x for i, p in enumerate(args.object) for x in
+               ("--object", p, *(("--texture", args.texture[i]) if i < len(args.texture) else ()),
+                *(("--mass", repr(args.mass[i])) if i < len(args.mass) else ()))]
+    return LinkOptions(sign=args.sign, realtime=args.realtime, max_age_s=args.max_age_s,
+                       scenario_args=(args.scenario, *objects))
 
 
 def run(args: argparse.Namespace) -> int:
@@ -61,7 +85,9 @@ def run(args: argparse.Namespace) -> int:
         console.print(f"[red]--trials and --workers must be >= 1, got {args.trials} and {args.workers}[/]")
         return 2
     options = parse_options(args.set)
-    result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet, skill_options=options)
+    link = _link_options(args)
+    result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet,
+                                    skill_options=options, link=link)
     console.print(summary_table(result))
     if args.json:
         path = write_json(args.json, result.as_dict())
