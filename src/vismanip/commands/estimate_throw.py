@@ -27,10 +27,15 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from ..estimation.ballistic_fit import BallisticEstimate, BallisticFitConfig, fit_points, fit_rays
+from ..estimation.ballistic_fit import (
+    BallisticEstimate,
+    BallisticFitConfig,
+    fit_points,
+    fit_rays,
+)
 from ..estimation.ballistics import BallisticModel
 from ..estimation.observation_csv import read_observations_csv
-from ..estimation.observations import RayObservations
+from ..estimation.observations import PointObservations, RayObservations
 
 NAME = "estimate-throw"
 HELP = "fit drag-free and drag ballistic models to a CSV of rays or 3-D points"
@@ -46,6 +51,15 @@ def register(parser: argparse.ArgumentParser) -> None:
     """Add the options of ``vismanip estimate-throw`` to ``parser``."""
     parser.add_argument("file", metavar="FILE.csv", help="observations: header row, then t_s (s) and cx,cy,cz,dx,dy,dz (m) or x,y,z (m)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the fits as JSON to PATH")
+    add_fit_options(parser)
+    parser.add_argument(
+        "--predict-at", default="", metavar="T1,T2,...",
+        help="times at which to predict the ball's position, s, comma-separated, on the file's clock",
+    )
+
+
+def add_fit_options(parser: argparse.ArgumentParser) -> None:
+    """The fit's options ``--fit-drag``, ``--drag-k``, ``--gravity`` (shared with ``track-ball``)."""
     parser.add_argument("--fit-drag", action="store_true", help="estimate the drag constant k of the drag model (no unit)")
     parser.add_argument(
         "--drag-k", type=float, default=DEFAULT_DRAG_K, metavar="K",
@@ -53,10 +67,14 @@ def register(parser: argparse.ArgumentParser) -> None:
         f"(default {DEFAULT_DRAG_K}: a tennis ball)",
     )
     parser.add_argument("--gravity", type=float, default=9.81, metavar="G", help="gravity, m/s^2, along the world's -z (default 9.81)")
-    parser.add_argument(
-        "--predict-at", default="", metavar="T1,T2,...",
-        help="times at which to predict the ball's position, s, comma-separated, on the file's clock",
-    )
+
+
+def check_fit_options(args: argparse.Namespace) -> None:
+    """Raise ValueError for a bad ``--gravity`` or ``--drag-k``."""
+    if not (args.gravity > 0 and math.isfinite(args.gravity)):
+        raise ValueError(f"--gravity: expected a value > 0 (m/s^2), got {args.gravity!r}")
+    if not (args.drag_k >= 0 and math.isfinite(args.drag_k)):
+        raise ValueError(f"--drag-k: expected a value >= 0 (1/m), got {args.drag_k!r}")
 
 
 def _parse_times(text: str) -> list[float]:
@@ -110,52 +128,62 @@ def _fmt(v: np.ndarray, scale: float = 1.0, digits: int = 3) -> str:
     return "(" + ", ".join(f"{x * scale:.{digits}f}" for x in v) + ")"
 
 
+def fit_throw(obs: RayObservations | PointObservations, args: argparse.Namespace) -> dict[str, BallisticEstimate]:
+    """The two fits of ``estimate-throw`` on ``obs``: ``drag_free`` (the parabola) and ``drag``
+    (constant ``args.drag_k``, or fitted with ``args.fit_drag``), gravity ``args.gravity``
+    along the world's -z."""
+    g = (0.0, 0.0, -float(args.gravity))
+    fit = fit_rays if isinstance(obs, RayObservations) else fit_points
+    return {
+        "drag_free": fit(obs, BallisticModel(0.0, g), BallisticFitConfig()),
+        "drag": fit(obs, BallisticModel(float(args.drag_k), g), BallisticFitConfig(fit_drag=bool(args.fit_drag))),
+    }
+
+
+def fits_dict(obs, fits: dict[str, BallisticEstimate], args: argparse.Namespace, times: list[float], file: str) -> dict:
+    """The JSON of ``estimate-throw``: the observations' kind and count, then each model."""
+    is_rays = isinstance(obs, RayObservations)
+    data = {"file": file, "kind": "rays" if is_rays else "points", "n_obs": len(obs), "gravity_mps2": float(args.gravity)}
+    for name, est in fits.items():
+        data[name] = _model_dict(est, name == "drag" and bool(args.fit_drag), times, "rad" if is_rays else "m")
+    return data
+
+
+def fits_table(obs, fits: dict[str, BallisticEstimate], args: argparse.Namespace, times: list[float], name: str) -> Table:
+    """The table of ``estimate-throw`` for people: per model p0, v0, k, residual RMS, predictions."""
+    is_rays = isinstance(obs, RayObservations)
+    kind = "rays" if is_rays else "points"
+    table = Table(title=f"Ballistic fits of {name}: {len(obs)} {kind}, t0 = {obs.t_s.min():.4f} s")
+    table.add_column("quantity")
+    table.add_column("unit")
+    for model in fits:
+        table.add_column(model, justify="right")
+    ok = {model: est.success for model, est in fits.items()}
+    table.add_row("status", "-", *["ok" if est.success else "failed" for est in fits.values()])
+    table.add_row("p0", "m", *[_fmt(est.p0) for est in fits.values()])
+    table.add_row("v0", "m/s", *[_fmt(est.v0) for est in fits.values()])
+    table.add_row("k", "1/m", *[f"{est.drag_k:.4f}" + (" (fit)" if model == "drag" and args.fit_drag else "")
+                                for model, est in fits.items()])
+    table.add_row("residual RMS", "mrad" if is_rays else "mm", *[f"{est.residual_rms * 1e3:.3f}" for est in fits.values()])
+    for t in times:
+        table.add_row(f"p({t:g} s)", "m", *[_fmt(est.predict_at(t).p) if ok[model] else "-" for model, est in fits.items()])
+    return table
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip estimate-throw``; returns the exit status."""
     out = Console()
     err = Console(stderr=True, soft_wrap=True)
     try:
         times = _parse_times(getattr(args, "predict_at", "") or "")
-        if not (args.gravity > 0 and math.isfinite(args.gravity)):
-            raise ValueError(f"--gravity: expected a value > 0 (m/s^2), got {args.gravity!r}")
-        if not (args.drag_k >= 0 and math.isfinite(args.drag_k)):
-            raise ValueError(f"--drag-k: expected a value >= 0 (1/m), got {args.drag_k!r}")
+        check_fit_options(args)
         obs = read_observations_csv(args.file)
     except ValueError as exc:
         err.print(f"[red]error:[/red] {exc}")
         return 2
-    g = (0.0, 0.0, -float(args.gravity))
-    is_rays = isinstance(obs, RayObservations)
-    fit = fit_rays if is_rays else fit_points
-    rms_unit = "rad" if is_rays else "m"
-    fits = {
-        "drag_free": fit(obs, BallisticModel(0.0, g), BallisticFitConfig()),
-        "drag": fit(obs, BallisticModel(float(args.drag_k), g), BallisticFitConfig(fit_drag=bool(args.fit_drag))),
-    }
-    data = {
-        "file": str(args.file),
-        "kind": "rays" if is_rays else "points",
-        "n_obs": len(obs),
-        "gravity_mps2": float(args.gravity),
-    }
-    for name, est in fits.items():
-        data[name] = _model_dict(est, name == "drag" and bool(args.fit_drag), times, rms_unit)
-
-    table = Table(title=f"Ballistic fits of {Path(args.file).name}: {len(obs)} {data['kind']}, t0 = {obs.t_s.min():.4f} s")
-    table.add_column("quantity")
-    table.add_column("unit")
-    for name in fits:
-        table.add_column(name, justify="right")
-    ok = {name: est.success for name, est in fits.items()}
-    table.add_row("status", "-", *["ok" if est.success else "failed" for est in fits.values()])
-    table.add_row("p0", "m", *[_fmt(est.p0) for est in fits.values()])
-    table.add_row("v0", "m/s", *[_fmt(est.v0) for est in fits.values()])
-    table.add_row("k", "1/m", *[f"{est.drag_k:.4f}" + (" (fit)" if name == "drag" and args.fit_drag else "")
-                                for name, est in fits.items()])
-    table.add_row("residual RMS", "mrad" if is_rays else "mm", *[f"{est.residual_rms * 1e3:.3f}" for est in fits.values()])
-    for t in times:
-        table.add_row(f"p({t:g} s)", "m", *[_fmt(est.predict_at(t).p) if ok[name] else "-" for name, est in fits.items()])
-    out.print(table)
+    fits = fit_throw(obs, args)
+    data = fits_dict(obs, fits, args, times, str(args.file))
+    out.print(fits_table(obs, fits, args, times, Path(args.file).name))
     if args.json:
         Path(args.json).write_text(json.dumps(data, indent=2))
         out.print(f"wrote {args.json}")
