@@ -3,7 +3,7 @@
 import subprocess
 import sys
 
-ALGORITHMS = ["camera", "vision", "features", "servo", "estimation", "robot", "planning", "runtime", "spatial", "config"]
+ALGORITHMS = ["camera", "vision", "features", "servo", "estimation", "robot", "planning", "runtime", "spatial", "config", "link"]
 
 
 def _run(code: str) -> subprocess.CompletedProcess:
@@ -50,13 +50,14 @@ def test_only_sim_imports_mujoco():
 
 
 # what each layer may import of the package's other layers (DESIGN.md, "The layers")
-ALGORITHM_LAYERS = set(ALGORITHMS) - {"runtime", "spatial", "config"}
+ALGORITHM_LAYERS = set(ALGORITHMS) - {"runtime", "spatial", "config", "link"}
 CORE = {"spatial", "types", "errors", "config", "runtime"}
 MAY_IMPORT = {
     "sim": CORE | ALGORITHM_LAYERS | {"sim"},
     "skills": CORE | ALGORITHM_LAYERS | {"skills"},
     "tasks": CORE | ALGORITHM_LAYERS | {"sim", "tasks"},
-    "bench": CORE | ALGORITHM_LAYERS | {"sim", "skills", "tasks", "bench"},
+    "bench": CORE | ALGORITHM_LAYERS | {"sim", "skills", "tasks", "bench", "link"},
+    "link": CORE | {"link"},  # the vision-to-control link: the runtime's messages on a wire, nothing else
 }
 
 
