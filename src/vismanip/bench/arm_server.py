@@ -19,8 +19,8 @@ Lock-step (the default): the server publishes the state of each control period a
 its command before stepping physics on, so the skill sees exactly the states and frames it would
 see in-process and outcomes are the same. ``realtime``: the server paces simulated time by the
 wall clock; a command not back within half a control period is a missed period (the newest
-earlier command is applied if still fresh, else the arm holds); periods the server itself falls
-behind in are counted as overruns.
+command received, answering an earlier state, is applied if still fresh, else the arm holds);
+periods the server itself falls behind in are counted as overruns.
 """
 
 from __future__ import annotations
@@ -72,7 +72,6 @@ class LinkedSkill:
         sent = dataclasses.replace(context, truth=None, user=USER_VIA_LAB_CHANNEL if context.user is not None else None)
         self.conn.send(("context", sent, self.arm.new_session()))
         self.cycle, self.frames_sent = 0, 0
-        self.last: CommandMessage | None = None
         self.sent_at: dict[int, float] = {}  # state seq -> monotonic time it was sent
         self.stats = {"missed_periods": 0, "overruns": 0, "link_lost": False, "round_trip_ms": []}
         self.wall0: float | None = None
@@ -92,21 +91,20 @@ class LinkedSkill:
         if self.realtime:
             answer = self.arm.wait_command(msg, max(0.0, self.wall0 + state.t_s + 0.5 * self.period_s - time.monotonic()),
                                            resend_s=math.inf, idle=self._serve)
-            if answer is None:
+            if answer is None:  # not back in time: the newest earlier command, if still fresh
                 self.stats["missed_periods"] += 1
         else:
             answer = self.arm.wait_command(msg, self.lockstep_timeout_s, idle=self._serve)
-            if answer is None:
+            if answer is None and not self.stats["link_lost"]:
                 log.warning("link lost: no command for %.1f s; the arm holds and the episode ends", self.lockstep_timeout_s)
                 self.stats["link_lost"] = self.finished = True
+            if self.stats["link_lost"]:
                 return JointCommand.hold()
         if answer is not None:
-            self.last = answer
             self.stats["round_trip_ms"].append(1e3 * (time.monotonic() - msg.stamp_s))
-        return self._admitted(state)
+        return self._admitted(state, answer if answer is not None else self.arm.newest)
 
-    def _admitted(self, state: ArmState) -> JointCommand:
-        ans = self.last
+    def _admitted(self, state: ArmState, ans: CommandMessage | None) -> JointCommand:
         if ans is None:
             return JointCommand.hold()
         # the arm's clock at the time of applying: in lock-step, the state's own time; in real
@@ -128,14 +126,21 @@ class LinkedSkill:
         elif late > self.period_s:
             self.stats["overruns"] += 1
 
-    def _serve(self) -> None:
-        """Answer the skill process's requests (the person's clicks) while waiting."""
-        while self.conn.poll():
-            req = self.conn.recv()
+    def _serve(self) -> bool:
+        """Answer the skill process's requests (the person's clicks) while waiting; False once
+        the skill process is gone."""
+        while not self.stats["link_lost"] and self.conn.poll():
+            try:
+                req = self.conn.recv()
+            except (EOFError, OSError):  # the skill process is gone: nothing will answer
+                log.warning("arm-server: the skill process closed the lab channel; the arm holds")
+                self.stats["link_lost"] = self.finished = True
+                return False
             if req[0] == "click" and self.user is not None:
                 self.conn.send(("click", self.user.click(req[1], req[2])))
             else:
                 self.conn.send(("error", f"unexpected request {req[0]!r} during an episode"))
+        return not self.stats["link_lost"]
 
     def report(self) -> dict[str, Any]:
         self.conn.send(("end",))

@@ -49,6 +49,7 @@ class ArmLink:
         self.max_age_s = float(max_age_s)
         self.stale_commands = 0
         self.session = 0
+        self.newest: CommandMessage | None = None  # the newest command accepted this session
 
     @property
     def counters(self):
@@ -58,7 +59,13 @@ class ArmLink:
         """Start an episode: a fresh random 64-bit session id; packets of others are dropped."""
         self.session = secrets.randbits(64)
         self.endpoint.start_session(self.session)
+        self.newest = None
         return self.session
+
+    def _note(self, msg: CommandMessage | None) -> CommandMessage | None:
+        if msg is not None and (self.newest is None or msg.seq > self.newest.seq):
+            self.newest = msg
+        return msg
 
     def publish(self, state: ArmState, cycle: int, frames_sent: int = 0) -> StateMessage:
         """Send the state of control period ``cycle``; returns the message sent."""
@@ -69,27 +76,27 @@ class ArmLink:
     def newest_command(self) -> CommandMessage | None:
         """The newest command waiting (the others are superseded), without waiting."""
         newest = None
-        while (msg := self.endpoint.receive(0.0)) is not None:
+        while (msg := self._note(self.endpoint.receive(0.0))) is not None:
             newest = msg
         return newest
 
     def wait_command(self, state: StateMessage, timeout_s: float, resend_s: float = 1.0,
-                     idle: Callable[[], None] | None = None, idle_every_s: float = 0.005) -> CommandMessage | None:
+                     idle: Callable[[], bool] | None = None, idle_every_s: float = 0.005) -> CommandMessage | None:
         """Lock-step: wait up to ``timeout_s`` for the command answering ``state``.
 
         The state is re-sent (same ``cycle``, new ``seq``) every ``resend_s`` in case a datagram
-        was lost; answers to older states are ignored. ``idle`` is called whenever nothing came
-        for ``idle_every_s`` (the lab serves its camera and user requests there). None when no
-        answer came in time."""
+        was lost; answers to older states are not returned (but kept in :attr:`newest`). ``idle`` is called whenever nothing came
+        for ``idle_every_s`` (the lab serves its camera and user requests there); it returns False
+        to stop waiting. None when no answer came in time."""
         deadline = time.monotonic() + timeout_s
         asked = {state.seq}
         next_resend = time.monotonic() + resend_s
         while (now := time.monotonic()) < deadline:
-            msg = self.endpoint.receive(min(idle_every_s, deadline - now))
+            msg = self._note(self.endpoint.receive(min(idle_every_s, deadline - now)))
             if msg is not None and msg.state_seq in asked:
                 return msg
-            if msg is None and idle is not None:
-                idle()
+            if msg is None and idle is not None and not idle():
+                return None
             if time.monotonic() >= next_resend:
                 asked.add(self.publish(state.state, state.cycle, state.frames_sent).seq)
                 next_resend = time.monotonic() + resend_s

@@ -242,7 +242,7 @@ class LinkCodec:
     def _unpack(self, data: bytes) -> list:
         unpacker = msgpack.Unpacker(
             raw=False, max_buffer_size=self.max_packet_bytes, max_str_len=64, max_bin_len=0, max_ext_len=0,
-            max_array_len=MAX_JOINTS, max_map_len=16, strict_map_key=True, use_list=True,
+            max_array_len=2 * MAX_JOINTS, max_map_len=16, strict_map_key=True, use_list=True,
         )
         try:
             unpacker.feed(data)
