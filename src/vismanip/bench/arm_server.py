@@ -18,7 +18,7 @@ Two channels join the processes:
 Lock-step (the default): the server publishes the state of each control period and waits for
 its command before stepping physics on, so the skill sees exactly the states and frames it would
 see in-process and outcomes are the same. ``realtime``: the server paces simulated time by the
-wall clock; a command not back within half a control period is a missed period (the newest
+wall clock; a command not back within half a control period of its state is a missed period (the newest
 command received, answering an earlier state, is applied if still fresh, else the arm holds);
 periods the server itself falls behind in are counted as overruns.
 """
@@ -38,7 +38,7 @@ from ..skills import SKILLS
 from .campaign import build_world, run_trial
 from .scenario import Scenario
 
-__all__ = ["ArmServer", "LinkedSkill", "USER_VIA_LAB_CHANNEL"]
+__all__ = ["ArmServer", "LinkedSkill", "USER_VIA_LAB_CHANNEL", "counter_delta"]
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +75,7 @@ class LinkedSkill:
         self.sent_at: dict[int, float] = {}  # state seq -> monotonic time it was sent
         self.stats = {"missed_periods": 0, "overruns": 0, "link_lost": False, "round_trip_ms": []}
         self.wall0: float | None = None
+        self.counted_from = (self.arm.stale_commands, self.arm.counters.as_dict())
 
     def step(self, state: ArmState, frames: list[Frame]) -> JointCommand:
         if self.stats["link_lost"]:
@@ -89,8 +90,9 @@ class LinkedSkill:
         self.sent_at.pop(msg.seq - 64, None)
         self.cycle += 1
         if self.realtime:
-            answer = self.arm.wait_command(msg, max(0.0, self.wall0 + state.t_s + 0.5 * self.period_s - time.monotonic()),
-                                           resend_s=math.inf, idle=self._serve)
+            # the skill has half a period from the state's sending (the server's own lateness
+            # is counted apart, as overruns)
+            answer = self.arm.wait_command(msg, 0.5 * self.period_s, resend_s=math.inf, idle=self._serve)
             if answer is None:  # not back in time: the newest earlier command, if still fresh
                 self.stats["missed_periods"] += 1
         else:
@@ -156,14 +158,22 @@ class LinkedSkill:
         return {
             "mode": "realtime" if self.realtime else "lock-step",
             "cycles": self.cycle,
-            "stale_commands": self.arm.stale_commands,
+            "stale_commands": self.arm.stale_commands - self.counted_from[0],
             "missed_periods": self.stats["missed_periods"],
             "overruns": self.stats["overruns"],
             "link_lost": self.stats["link_lost"],
             "round_trip_ms_median": rt[len(rt) // 2] if rt else None,
             "round_trip_ms_max": rt[-1] if rt else None,
-            "arm_endpoint": self.arm.counters.as_dict(),
+            "arm_endpoint": counter_delta(self.counted_from[1], self.arm.counters.as_dict()),
         }
+
+
+def counter_delta(before: dict[str, Any], after: dict[str, Any]) -> dict[str, Any]:
+    """What a :class:`vismanip.link.LinkCounters` dict counted between two snapshots."""
+    dropped = {k: v - before["dropped"].get(k, 0) for k, v in after["dropped"].items()}
+    dropped = {k: v for k, v in dropped.items() if v}
+    return {**{k: after[k] - before[k] for k in ("sent", "received", "accepted")},
+            "dropped_total": sum(dropped.values()), "dropped": dropped}
 
 
 def _skill_class(name: str):

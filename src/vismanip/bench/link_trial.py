@@ -24,7 +24,7 @@ import numpy as np
 from ..link import DEFAULT_MAX_AGE_S, LinkCodec, LinkEndpoint, SkillLink, StateMessage
 from ..runtime import Frame, JointCommand
 from ..skills import make_skill
-from .arm_server import USER_VIA_LAB_CHANNEL
+from .arm_server import USER_VIA_LAB_CHANNEL, counter_delta
 from .campaign import TrialResult
 
 __all__ = ["ArmServerProcess", "LabChannelUser", "LinkOptions", "run_linked_trial"]
@@ -163,6 +163,7 @@ def run_linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed
                      skill_options: dict[str, Any] | None = None) -> TrialResult:
     """Trial ``index`` of a campaign with ``seed``, the skill here and the arm in ``server``."""
     conn, link = server.conn, server.link
+    counted_from = link.counters.as_dict()
     skill = make_skill(skill_name, **(skill_options or {}))
     conn.send(("trial", {"index": index, "seed": seed, "skill": skill_name, "skill_udp": link.endpoint.address}))
     reply = conn.recv()
@@ -180,7 +181,7 @@ def run_linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed
     if reply[0] != "result":
         raise RuntimeError(f"arm-server: expected the trial's result, got {reply[0]!r}")
     _, result, stats = reply
-    result.link = {**stats, "skill_endpoint": link.counters.as_dict()}
+    result.link = {**stats, "skill_endpoint": counter_delta(counted_from, link.counters.as_dict())}
     return result
 
 

@@ -126,9 +126,23 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
             t.add_row(f"catch-point error {k} s before arrival",
                       f"median {_fmt(v['error_median_m'], ' mm', 1000.0)} (bound {_fmt(v['bound_median_m'], ' mm', 1000.0)}, ratio {_fmt(v['ratio_error_to_bound'], '', 1.0, 2)}, n={v['trials']})")
     _toss_rows(t, d["per_trial"])
+    _link_rows(t, d.get("link"))
     t.add_row("campaign wall time", _fmt(d["wall_s"], " s"))
     t.add_row("seed / workers", f"{d['seed']} / {d['workers']}")
     return t
+
+
+def _link_rows(t: Table, link: dict[str, Any] | None) -> None:
+    """Rows of a campaign run across the link (vismanip.bench.link_trial)."""
+    if not link:
+        return
+    t.add_row("link", f"{link['transport']}, {link['mode']}, {'HMAC-signed' if link['signed'] else 'unsigned'}, "
+              f"max age {link['max_age_s'] * 1e3:.0f} ms")
+    t.add_row("  control periods / round trip", f"{link['cycles']} / median {_fmt(link['round_trip_ms_median'], ' ms')}")
+    t.add_row("  stale commands (held) / missed periods / overruns",
+              f"{link['stale_commands']} / {link['missed_periods']} / {link['overruns']}")
+    dropped = ", ".join(f"{k}: {v}" for k, v in link["dropped"].items() if k != "stale") or "none"
+    t.add_row("  packets dropped / links lost", f"{dropped} / {link['links_lost']}")
 
 
 def _toss_rows(t: Table, per_trial: list[dict[str, Any]]) -> None:
