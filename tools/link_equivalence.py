@@ -46,7 +46,7 @@ def main() -> int:
                      "wall_s_local": a.wall_s, "wall_s_linked": b.wall_s, "extra_wall_s": b.wall_s - a.wall_s,
                      "link": b.link})
     extra = [r["extra_wall_s"] for r in rows]
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
     out = {
         "command": f"python tools/link_equivalence.py --scenario {args.scenario} --skill {skill} --trials {args.trials} "
         f"--seed {args.seed}{' --sign' if args.sign else ''}",

@@ -140,25 +140,43 @@ def main(argv: list[str] | None = None) -> int:
     from vismanip.cli import main as vismanip
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--seed", type=int, default=0, help="the throw's seed")
+    ap.add_argument("--seed", type=int, default=0, help="the throw's seed (--seeds: several)")
+    ap.add_argument("--seeds", default=None, metavar="S1,S2,...", help="several throws, one folder each under --out")
     ap.add_argument("--out", default="track_ball_demo", help="output folder")
+    ap.add_argument("--json", default=None, metavar="PATH", help="write every throw's errors, the command and the commit")
     args = ap.parse_args(argv)
-    out = Path(args.out)
-    rendered = render_throw_video(out, args.seed)
+    seeds = [int(x) for x in args.seeds.split(",")] if args.seeds else [args.seed]
+    rows, rc = [], 0
+    for seed in seeds:
+        code, row = _one(vismanip, Path(args.out) / f"seed{seed}" if args.seeds else Path(args.out), seed)
+        rc, rows = max(rc, code), rows + [row]
+    if args.json:
+        import subprocess
+
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+        cmd = "MUJOCO_GL=egl python tools/track_ball_demo.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        Path(args.json).write_text(json.dumps({"command": cmd, "commit": commit, "throws": rows}, indent=1))
+    return rc
+
+
+def _one(vismanip, out: Path, seed: int) -> tuple[int, dict]:
+    """One throw: render, track-ball, estimate-throw on its rays; printed and returned."""
+    rendered = render_throw_video(out, seed)
     track, rays, again = out / "track.json", out / "rays.csv", out / "estimate.json"
     rc = vismanip(["track-ball", str(rendered.video), "--camera", str(rendered.camera_json), "--json", str(track),
                    "--rays-csv", str(rays), "--no-progress"])
     rc2 = vismanip(["estimate-throw", str(rays), "--json", str(again)])
     a, b = json.loads(track.read_text())["throw"], json.loads(again.read_text())
     same = max(abs(x - y) for m in ("drag_free", "drag") for k in ("p0", "v0") for x, y in zip(a[m][k], b[m][k], strict=True))
-    print(f"seed {args.seed}: throw {rendered.throw}")
+    print(f"seed {seed}: throw {rendered.throw}")
+    row = {"seed": seed, "throw": rendered.throw, "track_ball_vs_estimate_throw_max_abs_diff": same}
     for model in ("drag", "drag_free"):
-        e = compare(rendered, track, model)
+        e = row[model] = compare(rendered, track, model)
         print(f"{model}: found {e['n_found']}/{e['n_frames']} frames; t0 = {e['t0_s']:.3f} s; "
               f"|p0 - true| = {1e3 * e['p0_error_m']:.1f} mm; |v0 - true| = {1e3 * e['v0_error_mps']:.1f} mm/s "
               f"({100 * e['v0_error_rel']:.2f} % of {e['speed_mps']:.2f} m/s)")
     print(f"track-ball vs estimate-throw on rays.csv: max |difference| of p0, v0 = {same:.3g}")
-    return max(rc, rc2)
+    return max(rc, rc2), row
 
 
 if __name__ == "__main__":

@@ -10,7 +10,14 @@ import pytest
 from vismanip.bench.arm_server import LinkedSkill
 from vismanip.bench.campaign import run_campaign
 from vismanip.bench.link_trial import LinkOptions
-from vismanip.link import ArmLink, CommandMessage, LinkCodec, LinkEndpoint, SkillLink, StateMessage
+from vismanip.link import (
+    ArmLink,
+    CommandMessage,
+    LinkCodec,
+    LinkEndpoint,
+    SkillLink,
+    StateMessage,
+)
 from vismanip.robot.models import get_robot
 from vismanip.runtime import ArmState, JointCommand, SkillContext
 

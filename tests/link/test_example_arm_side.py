@@ -6,7 +6,14 @@ import threading
 
 import numpy as np
 
-from vismanip.link import ArmLink, CommandMessage, LinkCodec, LinkEndpoint, SkillLink, StateMessage
+from vismanip.link import (
+    ArmLink,
+    CommandMessage,
+    LinkCodec,
+    LinkEndpoint,
+    SkillLink,
+    StateMessage,
+)
 from vismanip.runtime import JointCommand
 
 EXAMPLE = pathlib.Path(__file__).parents[2] / "examples" / "arm_side.py"

@@ -86,7 +86,7 @@ def test_out_of_order_wrong_kind_and_wrong_session_are_dropped():
     arm, skill = _pair()
     codec = LinkCodec()
     to = skill.endpoint.address
-    send = lambda msg: arm.endpoint.sock.sendto(codec.encode(msg), to)  # noqa: E731
+    send = lambda msg: arm.endpoint.sock.sendto(codec.encode(msg), to)
     send(StateMessage(arm.session, 5, 0.0, 0, _state()))
     send(StateMessage(arm.session, 3, 0.0, 0, _state()))  # older, never seen: out of order
     send(CommandMessage(arm.session, 6, 0.0, 1, 0.0, 0.02, JointCommand()))  # a command to the skill

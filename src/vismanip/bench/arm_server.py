@@ -29,6 +29,7 @@ import dataclasses
 import logging
 import math
 import time
+from multiprocessing import AuthenticationError
 from multiprocessing.connection import Connection, Listener
 from typing import Any
 
@@ -38,7 +39,7 @@ from ..skills import SKILLS
 from .campaign import build_world, run_trial
 from .scenario import Scenario
 
-__all__ = ["ArmServer", "LinkedSkill", "USER_VIA_LAB_CHANNEL", "counter_delta"]
+__all__ = ["USER_VIA_LAB_CHANNEL", "ArmServer", "LinkedSkill", "counter_delta"]
 
 log = logging.getLogger(__name__)
 
@@ -221,7 +222,7 @@ class ArmServer:
         while True:
             try:
                 conn = self.listener.accept()
-            except Exception as exc:  # a client without the key: refuse it and go on
+            except (AuthenticationError, EOFError, OSError) as exc:  # a client without the key: refuse it, go on
                 log.warning("arm-server: refused a lab-channel client: %s", exc)
                 continue
             with conn:

@@ -14,7 +14,14 @@ This layer imports only the core (``runtime``); the lab's arm server and linked 
 """
 
 from .arm_side import DEFAULT_MAX_AGE_S, ArmLink
-from .messages import PROTOCOL_VERSION, CommandMessage, DropReason, LinkCodec, PacketError, StateMessage
+from .messages import (
+    PROTOCOL_VERSION,
+    CommandMessage,
+    DropReason,
+    LinkCodec,
+    PacketError,
+    StateMessage,
+)
 from .skill_side import SkillLink
 from .udp import LOOPBACK, LinkCounters, LinkEndpoint
 

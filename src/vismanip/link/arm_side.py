@@ -19,7 +19,7 @@ from ..runtime import ArmState, JointCommand
 from .messages import CommandMessage, DropReason, StateMessage
 from .udp import LinkEndpoint
 
-__all__ = ["ArmLink", "DEFAULT_MAX_AGE_S"]
+__all__ = ["DEFAULT_MAX_AGE_S", "ArmLink"]
 
 log = logging.getLogger(__name__)
 

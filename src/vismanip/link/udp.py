@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 from .messages import DropReason, LinkCodec, Message, PacketError
 
-__all__ = ["LinkCounters", "LinkEndpoint", "LOOPBACK"]
+__all__ = ["LOOPBACK", "LinkCounters", "LinkEndpoint"]
 
 log = logging.getLogger(__name__)
 
