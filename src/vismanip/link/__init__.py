@@ -8,6 +8,8 @@ controller on two computers, joined by UDP).
 - :mod:`.arm_side`: the arm's end (publish states, admit fresh commands, hold on stale ones):
   what a user implements for a real controller.
 - :mod:`.skill_side`: the skill's end (receive states, answer with commands).
+- :mod:`.skill_loop`: a skill on a real cell: camera sources in threads, states from the link,
+  frames re-stamped into the arm's clock.
 
 This layer imports only the core (``runtime``); the lab's arm server and linked trials are in
 :mod:`vismanip.bench.arm_server` and :mod:`vismanip.bench.link_trial`.
@@ -22,10 +24,12 @@ from .messages import (
     PacketError,
     StateMessage,
 )
+from .skill_loop import SkillLoop, SkillLoopResult
 from .skill_side import SkillLink
 from .udp import LOOPBACK, LinkCounters, LinkEndpoint
 
 __all__ = [
     "DEFAULT_MAX_AGE_S", "LOOPBACK", "PROTOCOL_VERSION", "ArmLink", "CommandMessage", "DropReason", "LinkCodec",
-    "LinkCounters", "LinkEndpoint", "PacketError", "SkillLink", "StateMessage",
+    "LinkCounters", "LinkEndpoint", "PacketError", "SkillLink", "SkillLoop",
+    "SkillLoopResult", "StateMessage",
 ]
