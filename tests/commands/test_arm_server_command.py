@@ -59,3 +59,10 @@ def test_bench_over_the_link_prints_the_link_rows(tmp_path, capsys):
     assert "HMAC-signed" in text and "stale commands" in text
     d = json.loads(out.read_text())
     assert d["link"]["mode"] == "lock-step" and d["link"]["links_lost"] == 0 and d["per_trial"][0]["link"]["cycles"] > 0
+
+
+def test_bench_json_records_its_command_commit_and_date(tmp_path):
+    out = tmp_path / "hold.json"
+    assert main(["bench", "standard", "--skill", "hold", "--trials", "1", "--workers", "1", "--quiet", "--json", str(out)]) == 0
+    d = json.loads(out.read_text())
+    assert d["command"].startswith("vismanip ") and d["commit"] and d["date"].endswith("Z") and d["vismanip_version"]

@@ -9,14 +9,24 @@ from typing import Any
 
 import numpy as np
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
 from ..bench.campaign import CampaignResult, run_campaign
 from ..bench.scenario import Scenario
 from ..runtime import ReportKey
 
-__all__ = ["campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options"]
+__all__ = [
+    "campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options",
+    "git_commit", "provenance",
+]
 
 console = Console(stderr=False)
 
@@ -45,6 +55,29 @@ def write_json(path: str | Path, data: Any) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(to_jsonable(data), indent=2))
     return path
+
+
+def git_commit() -> str:
+    """The short commit hash of the source tree this package runs from ("unknown" outside git)."""
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+                              cwd=Path(__file__).parent).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def provenance() -> dict[str, str]:
+    """Where a results file came from: the command line, the commit, the date (UTC) and the version."""
+    import datetime
+    import shlex
+    import sys
+
+    from .. import __version__
+
+    return {"command": "vismanip " + shlex.join(sys.argv[1:]), "commit": git_commit(),
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"), "vismanip_version": __version__}
 
 
 def args_for_json(args: Any) -> dict[str, Any]:

@@ -19,7 +19,16 @@ import os
 
 from ..bench.scenario import load_scenario, scenario_names
 from ..skills import SKILLS, skill_names
-from ._common import add_object_options, campaign_with_progress, console, parse_options, scenario_with_objects, summary_table, write_json
+from ._common import (
+    add_object_options,
+    campaign_with_progress,
+    console,
+    parse_options,
+    provenance,
+    scenario_with_objects,
+    summary_table,
+    write_json,
+)
 
 NAME = "bench"
 HELP = "run a campaign of one skill on a scenario and report success rates"
@@ -90,6 +99,6 @@ def run(args: argparse.Namespace) -> int:
                                     skill_options=options, link=link)
     console.print(summary_table(result))
     if args.json:
-        path = write_json(args.json, result.as_dict())
+        path = write_json(args.json, {**provenance(), **result.as_dict()})
         console.print(f"results written to {path}")
     return 0

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import datetime
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +32,7 @@ from ..bench.quadric_study import (
     QuadricStudyConfig,
     run_quadric_study,
 )
-from ._common import args_for_json, write_json
+from ._common import args_for_json, git_commit, write_json
 
 NAME = "quadric-study"
 HELP = "quadric (ellipsoid) error against the number of views: active vs random vs circular views"
@@ -51,14 +50,6 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, metavar="SEED", help="random seed (integer; default 1)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the study as JSON to PATH")
     parser.add_argument("--plot", metavar="PNG", default=None, help="write the curves as a PNG to PNG")
-
-
-def _commit() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                              cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def _table(result: dict, family: str, max_views: int) -> Table:
@@ -129,7 +120,7 @@ def run(args: argparse.Namespace) -> int:
                f"--sigma-px {args.sigma_px:g} --seed {args.seed}" + (f" --json {args.json}" if args.json else "")
                + (f" --plot {args.plot}" if args.plot else ""))
     result.update({"command": command,
-                   "args": args_for_json(args), "commit": _commit(),
+                   "args": args_for_json(args), "commit": git_commit(),
                    "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")})
     if args.json:
         out.print(f"wrote {write_json(args.json, result)}")
