@@ -210,7 +210,7 @@ class ArmServer:
         self.listener = Listener((host, control_port), authkey=authkey)
         codec = LinkCodec(key=authkey if sign else None)
         self.arm = ArmLink(LinkEndpoint(codec, CommandMessage, host=host, port=udp_port), max_age_s=max_age_s)
-        self.world = None
+        self.world, self.world_seed = None, None
 
     @property
     def addresses(self) -> dict[str, Any]:
@@ -244,7 +244,10 @@ class ArmServer:
             conn.send(("result", *self._trial(conn, **req[1])))
 
     def _trial(self, conn: Connection, index: int, seed: int, skill: str, skill_udp: tuple[str, int]):
-        self.world = self.world or build_world(self.scenario)
+        if self.world is None or self.world_seed != seed:  # a procedure-calibrated world is the seed's
+            if self.world is not None:
+                self.world.close()
+            self.world, self.world_seed = build_world(self.scenario, seed), seed
         self.arm.endpoint.peer = (skill_udp[0], int(skill_udp[1]))
         linked = LinkedSkill(conn, self.arm, skill, realtime=self.realtime)
         t0 = time.perf_counter()

@@ -8,17 +8,23 @@ once and reuses it for its trials (``World.reset`` restores the full simulation 
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import logging
 import math
 import multiprocessing as mp
+import os
+import pickle
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
 from ..robot.models import get_robot
+from ..sim.calibration import CALIBRATION_VERSION, LabCalibration, calibrate_world, calibration_board_hook
 from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
@@ -39,8 +45,46 @@ def trial_rng(seed: int, index: int) -> np.random.Generator:
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(index)]))
 
 
-def build_world(scenario: Scenario) -> World:
-    """The lab world of a scenario."""
+def _calibration_cache(scenario: Scenario, seed: int) -> Path:
+    root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
+    key = hashlib.sha1(repr((dataclasses.replace(scenario, name="", description=""), int(seed), CALIBRATION_VERSION)).encode())
+    return Path(root) / "calibration" / f"{key.hexdigest()[:20]}.pkl"
+
+
+def lab_calibration(scenario: Scenario, seed: int) -> LabCalibration | None:
+    """The calibration procedure's results for ``scenario`` and campaign ``seed``
+    (:mod:`vismanip.sim.calibration`), cached under ``VISMANIP_CACHE``; None when the scenario
+    says ``calibration = "exact"``."""
+    if scenario.calibration != "procedure":
+        return None
+    path = _calibration_cache(scenario, seed)
+    if path.is_file():
+        with path.open("rb") as f:
+            return pickle.load(f)
+    world = _new_world(scenario)
+    try:
+        q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
+        cal = calibrate_world(world, seed, q0)
+    finally:
+        world.close()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    with tmp.open("wb") as f:
+        pickle.dump(cal, f)
+    tmp.replace(path)
+    return cal
+
+
+def build_world(scenario: Scenario, seed: int = 0, calibration: LabCalibration | None = None) -> World:
+    """The lab world of a scenario; with ``calibration = "procedure"``, skills are told what the
+    calibration procedure of campaign ``seed`` measured (``calibration``: already computed)."""
+    world = _new_world(scenario)
+    if scenario.calibration == "procedure":
+        world.apply_calibration(calibration or lab_calibration(scenario, seed))
+    return world
+
+
+def _new_world(scenario: Scenario) -> World:
     robot = get_robot(scenario.robot.name)
     parts = SceneParts(
         robot=robot,
@@ -52,7 +96,8 @@ def build_world(scenario: Scenario) -> World:
         render=scenario.render,
         observer_eye_m=scenario.render.observer_eye_m,
         observer_target_m=scenario.render.observer_target_m,
-        hooks=task_kind(scenario).scene_hooks(scenario),
+        hooks=task_kind(scenario).scene_hooks(scenario)
+        + ([calibration_board_hook()] if scenario.calibration == "procedure" else []),
     )
     return World(parts, drive=scenario.drive)
 
@@ -126,7 +171,7 @@ def run_trial(
     new ``skill_name`` (the arm server's stand-in for a skill in another process)."""
     kind = task_kind(scenario)
     task, rng = _trial_task(scenario, index, seed)
-    world = world or build_world(scenario)
+    world = world or build_world(scenario, seed)
     ep = _episode(scenario, skill_name, task, rng, world, record, skill_options, observer_rate_hz, skill)
     metrics = {k: v for k, v in ep.metrics.items() if k != "truth"}
     metrics.update(kind.trial_metrics(scenario, ep))
@@ -160,7 +205,7 @@ def run_recorded_trial(
     recorded, with its episode task (the throw, the cup's place) for plots."""
     task, rng = _trial_task(scenario, index, seed)
     own = world is None
-    world = world or build_world(scenario)
+    world = world or build_world(scenario, seed)
     try:
         ep = _episode(scenario, skill_name, task, rng, world, True, skill_options)
     finally:
@@ -178,11 +223,12 @@ def _register_kinds(kinds: dict) -> None:
         register_task_kind(name, kind)
 
 
-def _worker(scenario: Scenario, skill_name: str, indices: list[int], seed: int, skill_options=None) -> list[TrialResult]:
-    key = repr(scenario)
+def _worker(scenario: Scenario, skill_name: str, indices: list[int], seed: int, skill_options=None,
+            calibration: LabCalibration | None = None) -> list[TrialResult]:
+    key = repr((scenario, seed if calibration is not None else None))
     if key not in _WORKER_WORLDS:
         _WORKER_WORLDS.clear()
-        _WORKER_WORLDS[key] = build_world(scenario)
+        _WORKER_WORLDS[key] = build_world(scenario, seed, calibration)
     world = _WORKER_WORLDS[key]
     return [run_trial(scenario, skill_name, i, seed, world, skill_options=skill_options)[0] for i in indices]
 
@@ -202,6 +248,7 @@ class CampaignResult:
     per_trial: list[TrialResult] = field(default_factory=list)
     skill_options: dict[str, Any] = field(default_factory=dict)
     link: dict[str, Any] | None = None  # how the skill and the arm were joined (None: one process)
+    calibration: dict[str, Any] = field(default_factory=lambda: {"mode": "exact"})  # what skills were told
 
     @property
     def success_rate(self) -> float:
@@ -257,6 +304,7 @@ class CampaignResult:
             "error_label": kind.error_label,
             "error_m_median": median_or_none(errors),
             "clipped_commands_total": int(sum(t.clipped_commands for t in self.per_trial)),
+            "calibration": self.calibration,
             "timing_medians": self.timing_medians(),
             "per_trial": [
                 {
@@ -310,6 +358,7 @@ def run_campaign(
     if workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
     t0 = time.perf_counter()
+    calibration = lab_calibration(scenario, seed)  # once per campaign seed (cached), before the workers start
     results: list[TrialResult] = []
     if link is not None:
         from .link_trial import run_linked_campaign_trials
@@ -317,7 +366,7 @@ def run_campaign(
         workers = 1
         results = run_linked_campaign_trials(link, skill_name, trials, seed, skill_options, progress)
     elif workers == 1:
-        world = build_world(scenario)
+        world = build_world(scenario, seed, calibration)
         for i in range(trials):
             results.append(run_trial(scenario, skill_name, i, seed, world, skill_options=skill_options)[0])
             if progress:
@@ -332,7 +381,7 @@ def run_campaign(
         with ProcessPoolExecutor(
             max_workers=workers, mp_context=ctx, initializer=_register_kinds, initargs=(registered_task_kinds(),)
         ) as pool:
-            futures = [pool.submit(_worker, scenario, skill_name, b, seed, skill_options) for b in batches]
+            futures = [pool.submit(_worker, scenario, skill_name, b, seed, skill_options, calibration) for b in batches]
             for fut in as_completed(futures):
                 results.extend(fut.result())
                 if progress:
@@ -350,4 +399,5 @@ def run_campaign(
         per_trial=results,
         skill_options=dict(skill_options or {}),
         link=None if link is None else link.as_dict(),
+        calibration=calibration.as_dict() if calibration is not None else {"mode": "exact"},
     )

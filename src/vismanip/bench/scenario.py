@@ -21,14 +21,21 @@ value replaces the base's. ``name`` and ``description`` are never inherited.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 from importlib import resources
 from pathlib import Path
-
+from typing import Any
 
 from ..config import from_dict, load_toml
 from ..errors import ConfigError
-from ..sim.config import BallConfig, CameraConfig, CupConfig, DriveConfig, PhysicsConfig, RenderConfig, RobotConfig
+from ..sim.config import (
+    BallConfig,
+    CameraConfig,
+    CupConfig,
+    DriveConfig,
+    PhysicsConfig,
+    RenderConfig,
+    RobotConfig,
+)
 from ..tasks import TaskKind, get_task_kind, task_kind_names
 from ..tasks.catch import EpisodeConfig, ThrowDistribution
 
@@ -53,8 +60,13 @@ class Scenario:
     throw: ThrowDistribution = field(default_factory=ThrowDistribution)
     episode: EpisodeConfig = field(default_factory=EpisodeConfig)
     render: RenderConfig = field(default_factory=RenderConfig)
+    # what skills are told of cameras and drag: "exact" (the truth) or "procedure" (what the lab's
+    # calibration procedure measures, sim/calibration.py)
+    calibration: str = "exact"
 
     def __post_init__(self) -> None:
+        if self.calibration not in ("exact", "procedure"):
+            raise ConfigError(f"calibration: expected 'exact' or 'procedure', got {self.calibration!r}")
         if self.task not in task_kind_names():
             raise ConfigError(f"task: expected one of {task_kind_names()}, got {self.task!r}")
         names = [c.name for c in self.cameras]

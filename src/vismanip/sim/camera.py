@@ -100,17 +100,34 @@ class SimCamera:
         self.intrinsics = intrinsics_of(cfg)
         self.T_world_cam_fixed = T_world_cam_fixed
         self.T_ee_cam = T_ee_cam
+        # what the skill is told (the truth, unless a calibration procedure measured it:
+        # sim/calibration.py); the attributes above stay the truth the renderer and the bench use
+        self.told_intrinsics = self.intrinsics
+        self.told_T_ee_cam = T_ee_cam
+        self.told_T_world_cam = T_world_cam_fixed
         self.reset(np.random.default_rng(0))
+
+    def tell(self, intrinsics: PinholeCamera, T_ee_cam: np.ndarray | None = None,
+             T_world_cam: np.ndarray | None = None) -> None:
+        """Tell skills these (calibrated) values instead of the truth; None keeps a pose as is."""
+        self.told_intrinsics = intrinsics
+        if T_ee_cam is not None:
+            self.told_T_ee_cam = np.asarray(T_ee_cam, dtype=float)
+        if T_world_cam is not None:
+            self.told_T_world_cam = np.asarray(T_world_cam, dtype=float)
+
+    def _told_T_world_cam(self) -> np.ndarray | None:
+        return self.told_T_world_cam if (self.cfg.mount == "world" and self.cfg.calibrated) else None
 
     def info(self) -> CameraInfo:
         """What the skill is told about this camera."""
         return CameraInfo(
             name=self.cfg.name,
             mount=self.cfg.mount,
-            camera=self.intrinsics,
+            camera=self.told_intrinsics,
             rate_hz=self.cfg.rate_hz,
-            T_ee_cam=self.T_ee_cam,
-            T_world_cam=self.T_world_cam_fixed if (self.cfg.mount == "world" and self.cfg.calibrated) else None,
+            T_ee_cam=self.told_T_ee_cam,
+            T_world_cam=self._told_T_world_cam(),
         )
 
     def reset(self, rng: np.random.Generator) -> None:
@@ -196,6 +213,6 @@ class SimCamera:
             t_arrival_s=p.t_capture + c.latency_s,
             rgb=rgb,
             depth_m=depth,
-            camera=self.intrinsics,
-            T_world_cam=self.T_world_cam_fixed if (c.mount == "world" and c.calibrated) else None,
+            camera=self.told_intrinsics,
+            T_world_cam=self._told_T_world_cam(),
         )

@@ -130,7 +130,11 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
     ball = None
     if parts.ball is not None:
         b = parts.ball
-        ball = BallInfo(b.radius_m, b.mass_kg, drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density))
+        k = drag_constant(b.radius_m, b.mass_kg, b.drag_coefficient, b.air_density)
+        cal = getattr(world, "calibration", None)
+        if cal is not None and cal.drag_k is not None:
+            k = cal.drag_k  # the calibrated (nominal, with its spread) value, not the truth
+        ball = BallInfo(b.radius_m, b.mass_kg, k)
     tool = None
     if parts.robot_config.tool == "cup":
         tool = cup_tool_info(parts.cup)[1]

@@ -102,6 +102,8 @@ class World:
                 T_ee_cam=self.scene.T_ee_cams.get(cfg.name),
             )
         self._renderer: Renderer | None = None
+        # the calibration procedure's results, when the scenario asks for one (sim/calibration.py)
+        self.calibration = None
         self.step_count = 0
         self._cmd = JointCommand()
         self._tau = 0.0
@@ -114,6 +116,15 @@ class World:
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{j}") for j in self.robot.joint_names]
         )
         assert len(self._qadr) == n
+
+    def apply_calibration(self, calibration) -> None:
+        """Tell skills the measured camera parameters and drag constant of ``calibration``
+        (a :class:`vismanip.sim.calibration.LabCalibration`) instead of the truth."""
+        for name, cal in calibration.cameras.items():
+            if name not in self.cameras:
+                raise ValueError(f"apply_calibration: no camera {name!r} in this world ({', '.join(self.cameras)})")
+            self.cameras[name].tell(cal.camera, T_ee_cam=cal.T_ee_cam, T_world_cam=cal.T_world_cam)
+        self.calibration = calibration
 
     def _jid(self, name: str) -> int:
         jid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
