@@ -24,7 +24,12 @@ from typing import Any, Callable
 import numpy as np
 
 from ..robot.models import get_robot
-from ..sim.calibration import CALIBRATION_VERSION, LabCalibration, calibrate_world, calibration_board_hook
+from ..sim.calibration import (
+    CALIBRATION_VERSION,
+    LabCalibration,
+    calibrate_world,
+    calibration_board_hook,
+)
 from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
