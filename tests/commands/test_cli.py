@@ -36,4 +36,4 @@ def test_bad_scenario_is_a_clear_error(capsys):
 
 def test_bad_skill_is_a_clear_error(capsys):
     assert main(["bench", "standard", "--skill", "nope", "--trials", "1", "--quiet"]) == 2
-    assert "unknown skill 'nope'" in capsys.readouterr().out
+    assert "vismanip bench: error: --skill: unknown skill 'nope'" in capsys.readouterr().err

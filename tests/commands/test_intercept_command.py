@@ -37,9 +37,17 @@ def test_intercept_command_writes_the_comparison_video_and_plots(tmp_path):
 
 
 def test_intercept_command_rejects_bad_arguments(tmp_path):
-    assert cmd.run(_args(tmp_path, trials=0)) == 2
-    assert cmd.run(_args(tmp_path, scenario="standard")) == 2
+    """Bad arguments: a ValueError naming the option (``vismanip intercept: error: ...``), and
+    no output folder made."""
+    with pytest.raises(ValueError, match=r"^--trials: expected an integer >= 1, got 0"):
+        cmd.run(_args(tmp_path, trials=0))
+    with pytest.raises(ValueError, match=r"^--scenario: 'standard' is not an interception scenario"):
+        cmd.run(_args(tmp_path, scenario="standard"))
+    with pytest.raises(ValueError, match=r"^--video-trial: expected a trial of this campaign, 0 to 0 \(--trials 1\), got 3"):
+        cmd.run(_args(tmp_path, video_trial=3))
     p = argparse.ArgumentParser()
     cmd.register(p)
     bad = p.parse_args(["--study-depth", "1.0", "0.5", "--out", str(tmp_path / "o"), "--quiet"])
-    assert cmd.run(bad) == 2
+    with pytest.raises(ValueError, match=r"^--study-depth: expected 0 < MIN < MAX"):
+        cmd.run(bad)
+    assert not (tmp_path / "out").exists() and not (tmp_path / "o").exists()

@@ -25,7 +25,7 @@ from ..runtime import ReportKey
 
 __all__ = [
     "campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options",
-    "git_commit", "provenance",
+    "git_commit", "provenance", "check_count", "check_campaign_args", "make_output_folder",
 ]
 
 console = Console(stderr=False)
@@ -101,9 +101,48 @@ def parse_options(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def check_count(option: str, value: int, minimum: int = 1) -> None:
+    """A ValueError naming ``option`` unless ``value`` is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{option}: expected an integer >= {minimum}, got {value!r}")
+
+
+def check_campaign_args(scenario: Scenario, skill: str, trials: int, seed: int, workers: int,
+                        skill_options: dict[str, Any] | None = None) -> None:
+    """Everything a campaign would refuse, checked before a command creates a folder or draws a
+    progress bar: the counts (``--trials``, ``--seed``, ``--workers``), the skill's name, that it
+    fits the scenario's task kind, and its options (``--set``); a ValueError names the option."""
+    from ..skills import check_skill_fits, make_skill
+
+    check_count("--trials", trials)
+    check_count("--seed", seed, 0)
+    check_count("--workers", workers)
+    try:
+        check_skill_fits(skill, scenario.task)
+    except ValueError as exc:
+        raise ValueError(f"--skill: {exc}") from None
+    try:
+        make_skill(skill, **(skill_options or {}))
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"--set: {exc}" if skill_options else f"--skill: {exc}") from None
+
+
+def make_output_folder(path: str | Path, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (and its parents); a ValueError naming ``option`` when
+    it cannot be made (a file in the way, no permission, a read-only file system)."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"{option}: cannot create the folder {str(path)!r}: {exc.strerror or exc}") from None
+    return path
+
+
 def campaign_with_progress(scenario: Scenario, skill: str, trials: int, seed: int, workers: int, quiet: bool = False,
                            skill_options: dict[str, Any] | None = None, link=None) -> CampaignResult:
-    """Run a campaign with a rich progress bar (on the terminal); ``link``: see :func:`run_campaign`."""
+    """Run a campaign with a rich progress bar (on the terminal); ``link``: see :func:`run_campaign`.
+    The arguments are checked (:func:`check_campaign_args`) before the bar is drawn."""
+    check_campaign_args(scenario, skill, trials, seed, workers, skill_options)
     if quiet:
         return run_campaign(scenario, skill, trials=trials, seed=seed, workers=workers, skill_options=skill_options, link=link)
     with Progress(
@@ -144,10 +183,10 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
     t.add_row("clipped commands (all trials)", str(d["clipped_commands_total"]))
     tm = d["timing_medians"]
     t.add_row("median wall time per episode", _fmt(tm.get("wall_s"), " s"))
-    t.add_row("median simulated time", _fmt(tm.get("sim_s"), " s"))
-    for k in ("physics_s", "render_s", "skill_s"):
+    for k in ("physics_s", "render_s", "skill_s"):  # parts of the wall time, not of the simulated time
         if k in tm:
-            t.add_row(f"  of which {k[:-2]}", _fmt(tm[k], " s"))
+            t.add_row(f"  wall time: of which {k[:-2]}", _fmt(tm[k], " s"))
+    t.add_row("median simulated time", _fmt(tm.get("sim_s"), " s"))
     cpf = [t["skill_report"].get(ReportKey.COMPUTE_PER_FRAME_MS_MEDIAN) for t in d["per_trial"] if t.get("skill_report")]
     cpf = [c for c in cpf if c is not None]
     if cpf:

@@ -22,6 +22,7 @@ from ..skills import SKILLS, skill_names
 from ._common import (
     add_object_options,
     campaign_with_progress,
+    check_campaign_args,
     console,
     parse_options,
     provenance,
@@ -87,13 +88,8 @@ def _link_options(args: argparse.Namespace):
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_with_objects(load_scenario(args.scenario), args)
     skill = args.skill or scenario.default_skill
-    if skill not in SKILLS:
-        console.print(f"[red]unknown skill {skill!r}[/]; available: {', '.join(skill_names())}")
-        return 2
-    if args.trials < 1 or args.workers < 1:
-        console.print(f"[red]--trials and --workers must be >= 1, got {args.trials} and {args.workers}[/]")
-        return 2
     options = parse_options(args.set)
+    check_campaign_args(scenario, skill, args.trials, args.seed, args.workers, options)
     link = _link_options(args)
     result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet,
                                     skill_options=options, link=link)

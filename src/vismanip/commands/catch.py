@@ -18,10 +18,17 @@ import numpy as np
 from ..bench.campaign import build_world, run_trial
 from ..bench.scenario import load_scenario, scenario_names
 from ..runtime import ReportKey
-from ..skills import SKILLS, best_catching_skill, skill_names
+from ..skills import best_catching_skill, skill_names, skill_task_kinds, skills_for_task
 from ..viz.plots import plot_curves, plot_paths
 from ..viz.video import side_by_side_video
-from ._common import campaign_with_progress, console, summary_table, write_json
+from ._common import (
+    campaign_with_progress,
+    check_campaign_args,
+    console,
+    make_output_folder,
+    summary_table,
+    write_json,
+)
 
 NAME = "catch"
 HELP = "simulated catching campaign on the embedded MuJoCo lab (the main job)"
@@ -34,7 +41,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--skill", default=None, metavar="NAME",
-        help="catching skill (default: the best available vision catcher); one of: " + ", ".join(skill_names()),
+        help="catching skill (default: the best vision catcher, catch-mono, on a catch scenario; on a scenario of "
+        "another task kind its default skill); one of: " + ", ".join(skill_names()),
     )
     parser.add_argument("--trials", type=int, default=20, metavar="N", help="number of throws (default 20)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="campaign seed (default 0)")
@@ -45,48 +53,71 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
+def _choose_skill(skill: str | None, scenario) -> tuple[str, str | None]:
+    """``--skill``, else the best vision catcher where it fits the scenario's task kind, else
+    the scenario's default skill; with a note to print (or None)."""
+    if skill:
+        return skill, None
+    best, note = best_catching_skill()
+    kinds = skill_task_kinds(best)
+    if kinds is None or scenario.task in kinds:
+        return best, note
+    return scenario.default_skill, (f"{scenario.name} is a {scenario.task} scenario: running its default skill "
+                                    f"{scenario.default_skill} (skills that fit: {', '.join(skills_for_task(scenario.task))})")
+
+
 def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    skill, note = (args.skill, None) if args.skill else best_catching_skill()
-    if skill not in SKILLS:
-        console.print(f"[red]unknown skill {skill!r}[/]; available: {', '.join(skill_names())}")
-        return 2
+    skill, note = _choose_skill(args.skill, scenario)
+    check_campaign_args(scenario, skill, args.trials, args.seed, args.workers)
+    if not args.no_video and not 0 <= args.video_trial < args.trials:
+        raise ValueError(f"--video-trial: expected a trial of this campaign, 0 to {args.trials - 1} (--trials {args.trials}), "
+                         f"got {args.video_trial}")
     if note:
         console.print(f"[yellow]{note}[/]")
-    out = Path(args.out or Path("vismanip-out") / time.strftime("catch-%Y%m%d-%H%M%S"))
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_output_folder(args.out or Path("vismanip-out") / time.strftime("catch-%Y%m%d-%H%M%S"))
     result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet)
     console.print(summary_table(result, title=f"vismanip catch: {scenario.name}, skill {skill}"))
     data = result.as_dict()
-    if not args.no_video:
-        world = build_world(scenario)
-        tr, ep = run_trial(scenario, skill, args.video_trial, args.seed, world, record=True)
-        rec = ep.recording
-        cam_name = scenario.cameras[0].name if scenario.cameras else None
-        frames = rec.camera_frames.get(cam_name, []) if cam_name else []
-        side_by_side_video(out / "episode.mp4", rec.observer, frames, camera_title=f"{cam_name} camera" if cam_name else "")
-        if rec.tool_m:
-            plot_paths(
-                out / "paths.png", rec.t_s, np.array(rec.ball_m), np.array(rec.tool_m),
-                title=f"trial {tr.index}: {tr.reason}", catch_time_s=tr.skill_report.get(ReportKey.T_CATCH_S),
-            )
-        data["recorded_trial"] = {"index": tr.index, "success": tr.success, "reason": tr.reason}
-        world.close()
     written = ["results.json"]
     pred = data.get("prediction")
     if pred and pred.get("by_lead"):
         written += _prediction_outputs(out, data)
     if not args.no_video:
-        errs = tr.skill_report.get(ReportKey.SERVO_ERROR_NORM)
-        if errs:
-            t_s, e = zip(*errs)
-            plot_curves(out / "servo_error.png", {"|e_s| (tracking law)": (t_s, e)}, "t (s)",
-                        "image-plane error (normalised units)", title=f"trial {tr.index}: tracking phase", logy=True)
-            written.append("servo_error.png")
-        written += ["episode.mp4", "paths.png"]
+        data["recorded_trial"], files = _record_trial(scenario, skill, args, out)
+        written += files
     write_json(out / "results.json", data)
     console.print(f"outputs in [bold]{out.resolve()}[/]: " + ", ".join(written))
     return 0
+
+
+def _record_trial(scenario, skill: str, args: argparse.Namespace, out: Path) -> tuple[dict, list[str]]:
+    """Trial ``--video-trial`` of the campaign, recorded: ``episode.mp4``, ``paths.png`` (where
+    the scenario has a ball) and ``servo_error.png`` (where the skill reports its tracking
+    error). Returns its outcome and the files written."""
+    world = build_world(scenario)
+    try:
+        tr, ep = run_trial(scenario, skill, args.video_trial, args.seed, world, record=True)
+    finally:
+        world.close()
+    rec = ep.recording
+    cam_name = scenario.cameras[0].name if scenario.cameras else None
+    frames = rec.camera_frames.get(cam_name, []) if cam_name else []
+    side_by_side_video(out / "episode.mp4", rec.observer, frames, camera_title=f"{cam_name} camera" if cam_name else "")
+    written = ["episode.mp4"]
+    if rec.tool_m and len(rec.ball_m) == len(rec.tool_m):
+        plot_paths(
+            out / "paths.png", rec.t_s, np.array(rec.ball_m), np.array(rec.tool_m),
+            title=f"trial {tr.index}: {tr.reason}", catch_time_s=tr.skill_report.get(ReportKey.T_CATCH_S),
+        )
+        written.append("paths.png")
+    errs = tr.skill_report.get(ReportKey.SERVO_ERROR_NORM)
+    if errs:
+        t_s, e = zip(*errs)
+        plot_curves(out / "servo_error.png", {"|e_s| (tracking law)": (t_s, e)}, "t (s)",
+                    "image-plane error (normalised units)", title=f"trial {tr.index}: tracking phase", logy=True)
+        written.append("servo_error.png")
+    return {"index": tr.index, "success": tr.success, "reason": tr.reason}, written
 
 
 def _prediction_outputs(out: Path, data: dict) -> list[str]:

@@ -36,7 +36,7 @@ from ..bench.intercept_study import intercept_breakdown
 from ..bench.metrics import median_or_none
 from ..bench.scenario import load_scenario, scenario_names
 from ..runtime import ReportKey
-from ._common import campaign_with_progress, console, write_json
+from ._common import campaign_with_progress, check_campaign_args, check_count, console, make_output_folder, write_json
 
 NAME = "intercept"
 HELP = "intercept a thrown cup from one RGB-D frame (motion blur) vs two frames, on the CRS arm (papers/004)"
@@ -149,19 +149,20 @@ OBSERVER_RATE_HZ = 240.0  # the outside view of the recorded episode (it lasts a
 VIDEO_FPS = 30.0  # so the video plays 8x slower than real time
 
 
-def _check_args(args: argparse.Namespace, scenario) -> bool:
-    """True when the scenario and the arguments are usable; otherwise prints why and returns False."""
+def _check_args(args: argparse.Namespace, scenario) -> None:
+    """A ValueError naming the option when the scenario or an argument is not usable (before
+    any folder is made or any episode runs)."""
     if scenario.task != "intercept":
-        console.print(f"[red]scenario {scenario.name!r} is not an interception scenario (task = {scenario.task!r})[/]")
-        return False
-    if args.trials < 1 or args.workers < 1 or args.study_directions < 0:
-        console.print("[red]--trials and --workers must be >= 1 and --study-directions >= 0[/]")
-        return False
+        raise ValueError(f"--scenario: {scenario.name!r} is not an interception scenario (task = {scenario.task!r})")
+    for skill in SKILLS:
+        check_campaign_args(scenario, skill, args.trials, args.seed, args.workers)
+    check_count("--study-directions", args.study_directions, 0)
     lo, hi = args.study_depth
     if not 0.0 < lo < hi:
-        console.print(f"[red]--study-depth: expected 0 < MIN < MAX (m), got {lo} {hi}[/]")
-        return False
-    return True
+        raise ValueError(f"--study-depth: expected 0 < MIN < MAX (m), got {lo} {hi}")
+    if not args.no_video and not 0 <= args.video_trial < args.trials:
+        raise ValueError(f"--video-trial: expected a trial of this campaign, 0 to {args.trials - 1} (--trials {args.trials}), "
+                         f"got {args.video_trial}")
 
 
 def _compare_skills(scenario, args: argparse.Namespace) -> dict:
@@ -266,10 +267,8 @@ def _run_blur_study(scenario, args: argparse.Namespace, out: Path, written: list
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip intercept``; returns the exit status."""
     scenario = load_scenario(args.scenario)
-    if not _check_args(args, scenario):
-        return 2
-    out = Path(args.out or Path("vismanip-out") / time.strftime("intercept-%Y%m%d-%H%M%S"))
-    out.mkdir(parents=True, exist_ok=True)
+    _check_args(args, scenario)
+    out = make_output_folder(args.out or Path("vismanip-out") / time.strftime("intercept-%Y%m%d-%H%M%S"))
     data = _compare_skills(scenario, args)
     written = ["results.json"]
     if not args.no_video:

@@ -1,6 +1,9 @@
 """Skills: compose the algorithm layers; talk to the world only through the runtime interfaces.
 
-:data:`SKILLS` maps a skill name to ``module:Class``; :func:`make_skill` builds one.
+:data:`SKILLS` maps a skill name to ``module:Class``; :func:`make_skill` builds one. A skill
+class says which task kinds it runs on in ``task_kinds`` (a tuple of kind names; None or no
+such attribute: any kind); :func:`check_skill_fits` refuses a skill on a scenario of another
+kind and names those that fit.
 """
 
 from __future__ import annotations
@@ -8,7 +11,8 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__all__ = ["SKILLS", "make_skill", "skill_names", "best_catching_skill"]
+__all__ = ["SKILLS", "make_skill", "skill_names", "best_catching_skill", "skill_task_kinds", "skills_for_task",
+           "check_skill_fits"]
 
 SKILLS: dict[str, tuple[str, str, str]] = {
     # name: (module, class, one-line description)
@@ -59,7 +63,42 @@ def skill_names() -> list[str]:
 
 def make_skill(name: str, **kwargs: Any):
     """A new instance of the skill called ``name``."""
+    return _skill_class(name)(**kwargs)
+
+
+def _skill_class(name: str) -> type:
     if name not in SKILLS or not _available(SKILLS[name][0]):
         raise ValueError(f"unknown skill {name!r}; available: {', '.join(skill_names())}")
     module, cls, _ = SKILLS[name]
-    return getattr(importlib.import_module(f"{__name__}.{module}"), cls)(**kwargs)
+    return getattr(importlib.import_module(f"{__name__}.{module}"), cls)
+
+
+def skill_task_kinds(name: str) -> tuple[str, ...] | None:
+    """The task kinds the skill ``name`` runs on (its class's ``task_kinds``); None: any kind."""
+    kinds = getattr(_skill_class(name), "task_kinds", None)
+    return None if kinds is None else tuple(kinds)
+
+
+def skills_for_task(task: str) -> list[str]:
+    """The registered skills that run on scenarios of task kind ``task``, sorted.
+
+    >>> skills_for_task("toss")[:2]
+    ['hold', 'toss']
+    """
+    return [n for n in skill_names() if (kinds := skill_task_kinds(n)) is None or task in kinds]
+
+
+def check_skill_fits(name: str, task: str) -> None:
+    """A ValueError when the skill ``name`` does not run on a scenario of task kind ``task``,
+    naming the kinds it runs on and the skills that fit.
+
+    >>> check_skill_fits("toss", "catch")
+    Traceback (most recent call last):
+    ...
+    ValueError: skill 'toss' runs on toss scenarios, not on a catch scenario; skills for catch scenarios: catch-mono, hold, oracle
+    """
+    kinds = skill_task_kinds(name)
+    if kinds is None or task in kinds:
+        return
+    raise ValueError(f"skill {name!r} runs on {' or '.join(kinds)} scenarios, not on a {task} scenario; "
+                     f"skills for {task} scenarios: {', '.join(skills_for_task(task)) or '(none)'}")

@@ -157,6 +157,7 @@ class MonocularCatcher:
     """Skill ``catch-mono`` (see module doc)."""
 
     name: ClassVar[str] = "catch-mono"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("catch",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
 
     def __init__(self, config: MonoCatchConfig | None = None, planner: CatchPlannerConfig | None = None, **overrides) -> None:

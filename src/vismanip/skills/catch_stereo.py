@@ -198,6 +198,7 @@ class _StereoCatcherBase:
     """
 
     name: ClassVar[str] = ""
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("stereo-catch",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     uses_cameras: ClassVar[bool] = True
     case: ClassVar[int] = 0

@@ -27,6 +27,7 @@ class HoldSkill:
     """Skill ``hold`` (see module doc)."""
 
     name: ClassVar[str] = "hold"
+    task_kinds: ClassVar[tuple[str, ...] | None] = None  # the task kinds it runs on (None: any)
     uses_truth: ClassVar[bool] = False
     uses_cameras: ClassVar[bool] = True  # it receives every frame, so the lab renders them all
 

@@ -61,6 +61,7 @@ class OracleCatcher:
     """Skill ``oracle`` (uses ground truth)."""
 
     name: ClassVar[str] = "oracle"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("catch", "stereo-catch")  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = True
     uses_cameras: ClassVar[bool] = False  # it reads the truth, not images
 

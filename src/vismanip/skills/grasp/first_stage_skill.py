@@ -38,6 +38,7 @@ class FirstStageSkill:
     """Skill ``grasp-first-stage`` (module doc)."""
 
     name: ClassVar[str] = "grasp-first-stage"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("grasp",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
 
     def __init__(self, config: FirstStageSkillConfig | None = None, **overrides: Any) -> None:

@@ -47,6 +47,7 @@ class GraspOracle:
     """Skill ``grasp-oracle`` (see module doc)."""
 
     name: ClassVar[str] = "grasp-oracle"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("grasp",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = True
     uses_cameras: ClassVar[bool] = False
 

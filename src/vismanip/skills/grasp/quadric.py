@@ -443,6 +443,7 @@ class GraspQuadric:
     """Skill ``grasp-quadric`` (see module doc)."""
 
     name: ClassVar[str] = "grasp-quadric"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("grasp",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     uses_cameras: ClassVar[bool] = True
 

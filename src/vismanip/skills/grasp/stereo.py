@@ -456,6 +456,7 @@ class GraspStereo:
     force-controlled closing and the protocol's test."""
 
     name: ClassVar[str] = "grasp-stereo"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("grasp",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     uses_cameras: ClassVar[bool] = True
 

@@ -54,6 +54,7 @@ class _Interceptor:
     """
 
     name: ClassVar[str] = "intercept"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("intercept",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     start_after_frames: ClassVar[int] = 1
 

@@ -87,6 +87,7 @@ class TossSkill:
     """
 
     name: ClassVar[str] = "toss"
+    task_kinds: ClassVar[tuple[str, ...] | None] = ("toss",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     uses_cameras: ClassVar[bool] = True
     default_perception: ClassVar[str | None] = None
