@@ -70,21 +70,70 @@ def test_real_mocap_points_with_fitted_drag(tmp_path):
         (["--predict-at", "0.1,x"], r"--predict-at: expected comma-separated times in s, got 'x'"),
         (["--gravity", "-1"], r"--gravity: expected a value > 0"),
         (["--drag-k", "-0.1"], r"--drag-k: expected a value >= 0"),
+        (["--gravity-vector", "0,0"], r"--gravity-vector: expected three comma-separated numbers GX,GY,GZ"),
     ],
 )
-def test_bad_arguments(tmp_path, capsys, argv, match):
+def test_bad_arguments(tmp_path, argv, match):
     csv = tmp_path / "p.csv"
     csv.write_text("t_s,x,y,z\n0,0,0,1\n0.1,0.1,0,1.2\n0.2,0.2,0,1.3\n")
-    assert estimate_throw.run(_args(str(csv), *argv)) == 2
-    assert pytest.importorskip("re").search(match, capsys.readouterr().err.replace("\n", ""))
+    with pytest.raises(ValueError, match=match):  # vismanip prints it as "vismanip estimate-throw: error: ..."
+        estimate_throw.run(_args(str(csv), *argv))
 
 
-def test_bad_file_names_line_and_column(tmp_path, capsys):
+def test_bad_file_names_line_and_column(tmp_path):
     csv = tmp_path / "bad.csv"
     csv.write_text("t_s,x,y,z\n0,0,0,1\n0.1,0.1,oops,1.2\n")
-    assert estimate_throw.run(_args(str(csv))) == 2
-    err = capsys.readouterr().err.replace("\n", "")
-    assert "bad.csv:3: column 'y': expected a number, got 'oops'" in err
+    with pytest.raises(ValueError, match=r"bad.csv:3: column 'y': expected a number, got 'oops'"):
+        estimate_throw.run(_args(str(csv)))
+
+
+def test_a_binary_file_or_a_folder_is_named(tmp_path, capsys):
+    """Issue 18, rough edge 8: a binary file said "'utf-8' codec can't decode byte 0xff" with no
+    file name, a folder "no such file"; both now name the file, in vismanip's error format."""
+    from vismanip.cli import main
+
+    binary = tmp_path / "throw.csv"
+    binary.write_bytes(b"\xff\xd8\xff\xe0 not a csv")
+    assert main(["estimate-throw", str(binary)]) == 2
+    assert capsys.readouterr().err.strip() == f"vismanip estimate-throw: error: {binary}: not a text (UTF-8) CSV file: byte 0 is 0xff"
+    assert main(["estimate-throw", str(tmp_path)]) == 2
+    assert capsys.readouterr().err.strip() == f"vismanip estimate-throw: error: {tmp_path}: a folder, not a CSV file"
+    assert main(["estimate-throw", str(tmp_path / "nope.csv")]) == 2
+    assert capsys.readouterr().err.strip() == f"vismanip estimate-throw: error: {tmp_path / 'nope.csv'}: no such file"
+
+
+def test_real_mocap_drag_is_not_negative_and_gravity_direction_is_fitted(tmp_path, capsys):
+    """Issue 18, rough edge 9: on this real throw the drag fit with gravity along -z gave
+    k = -0.019 1/m as "ok". Now k stops at its bound 0 with a note that the data do not
+    determine it; with --fit-gravity-direction the fitted g is 9.645 m/s^2, 0.48 deg from -z,
+    and k = 0.031 +- 0.001 1/m, determined (residual RMS 2.08 mm -> 0.54 mm)."""
+    track = read_ball_track(DATA / "6_throws_minimal_tracking_loss_frames_1031-1270.tsv")
+    ((a, b),) = split_flights(track)
+    csv = tmp_path / "mocap.csv"
+    np.savetxt(csv, np.column_stack([track.t_s[a:b], track.points[a:b]]), delimiter=",", header="t_s,x,y,z", comments="", fmt="%.6f")
+    out = tmp_path / "fit.json"
+    assert estimate_throw.run(_args(str(csv), "--fit-drag", "--json", str(out))) == 0
+    drag = json.loads(out.read_text())["drag"]
+    assert drag["drag_k"] == 0.0 and drag["drag_k_at_bound"] and drag["drag_k_determined"] is False
+    assert "stopped at its bound 0" in drag["drag_k_note"]
+    err = " ".join(capsys.readouterr().err.split())
+    assert "note: drag: k stopped at its bound 0" in err and "try --fit-gravity-direction" in err
+    assert estimate_throw.run(_args(str(csv), "--fit-drag", "--fit-gravity-direction", "--json", str(out))) == 0
+    text = capsys.readouterr().out
+    assert "angle of g from -z" in text and "|g|" in text
+    data = json.loads(out.read_text())
+    drag = data["drag"]
+    assert drag["gravity_fitted"] and data["gravity_fitted"]
+    assert 0.025 < drag["drag_k"] < 0.04 and drag["drag_k_determined"] and not drag["drag_k_at_bound"]
+    assert drag["drag_k_std"] < 0.1 * drag["drag_k"]
+    assert 9.55 < drag["gravity_norm_mps2"] < 9.75 and 0.2 < drag["gravity_angle_from_down_deg"] < 0.8
+    np.testing.assert_allclose(np.linalg.norm(drag["gravity"]), drag["gravity_norm_mps2"])
+    assert drag["residual_rms"] < 1e-3 and data["drag_free"]["residual_rms"] < 1.5e-3
+    # the fitted vector, given back as --gravity-vector (a calibration throw), fits the same throw again
+    g = ",".join(f"{v:.6f}" for v in drag["gravity"])
+    assert estimate_throw.run(_args(str(csv), "--fit-drag", f"--gravity-vector={g}", "--json", str(out))) == 0
+    again = json.loads(out.read_text())["drag"]
+    assert abs(again["drag_k"] - drag["drag_k"]) < 1e-3 and not again["gravity_fitted"]
 
 
 def test_failed_fit_exit_status(tmp_path, capsys):

@@ -197,6 +197,66 @@ def test_failures_and_config_errors(throw):
     assert not nope.predict_at(1.0).success
 
 
+def test_noiseless_points_with_a_tilted_gravity_are_fitted_exactly():
+    """``fit_gravity``: the gravity vector (here 1.5 deg off -z, 9.7 m/s^2) and k recovered
+    exactly from noiseless 3-D points, starting from 9.81 m/s^2 along -z and k = 0."""
+    g = 9.7 * np.array([np.sin(np.radians(1.5)), 0.0, -np.cos(np.radians(1.5))])
+    truth = BallisticModel(drag_k=0.03, gravity=tuple(g))
+    t = np.arange(0.0, 0.7, 1 / 300)
+    p0, v0 = np.array([0.3, 0.2, 0.8]), np.array([-0.4, 0.1, 4.4])
+    obs = PointObservations(t, truth.positions(p0, v0, t))
+    est = fit_points(obs, BallisticModel(drag_k=0.0), BallisticFitConfig(fit_drag=True, fit_gravity=True))
+    assert est.success and est.converged, est.reason
+    assert est.covariance.shape == (10, 10) and est.n_params == 10
+    np.testing.assert_allclose(est.gravity, g, atol=1e-5)
+    assert abs(est.gravity_angle_deg - 1.5) < 1e-4 and abs(est.drag_k - 0.03) < 1e-6
+    np.testing.assert_allclose(est.p0, p0, atol=1e-7)
+    assert est.drag_k_note == "" and np.all(est.gravity_std < 1e-3)
+    np.testing.assert_allclose(est.predict_at(0.5).p, truth.positions(p0, v0, np.array([0.5]))[0], atol=1e-6)
+    # gravity along -z: k absorbs the tilt (wrong, and the residuals are millimetres)
+    fixed = fit_points(obs, BallisticModel(drag_k=0.0), BallisticFitConfig(fit_drag=True))
+    assert fixed.residual_rms > 100 * est.residual_rms
+
+
+def test_fitted_drag_stays_non_negative_and_says_when_it_is_not_determined():
+    """Issue 18: points whose deceleration is less than gravity's (here from k = -0.02, which
+    no real drag gives) drove the unconstrained fit to k < 0 and called it ok; the fit now
+    stops at the bound k = 0 and says so. A short drag-free flight: k is 0 or below its
+    standard error, and said to be not determined."""
+    t = np.arange(0.0, 0.6, 1 / 200)
+    p0, v0 = np.array([0.0, 0.0, 1.0]), np.array([2.0, 0.5, 4.0])
+    from vismanip.estimation.flight_sensitivity import propagate_with_sensitivity
+
+    P = propagate_with_sensitivity(p0, v0, -0.02, np.array([0.0, 0.0, -9.81]), t, 0.0, step_s=0.005).p
+    est = fit_points(PointObservations(t, P), BallisticModel(drag_k=0.02), BallisticFitConfig(fit_drag=True))
+    assert est.success and est.drag_k == 0.0 and est.drag_k_at_bound
+    assert "stopped at its bound 0" in est.drag_k_note
+    rng = np.random.default_rng(3)
+    short = t < 0.15
+    noisy = PointObservations(t[short], BallisticModel().positions(p0, v0, t[short]) + rng.normal(0, 2e-3, (short.sum(), 3)), 2e-3)
+    est = fit_points(noisy, BallisticModel(drag_k=0.02), BallisticFitConfig(fit_drag=True))
+    assert est.success and est.drag_k >= 0.0
+    assert est.drag_k_note and (est.drag_k_at_bound or est.drag_k_std > est.drag_k)
+
+
+def test_real_mocap_gravity_direction():
+    """The Jugglebot throws with the gravity vector fitted: k >= 0 and determined, |g| 9.6-9.7
+    m/s^2, 0.4-0.5 deg from the mocap's -z (with g along -z one throw's k stops at 0)."""
+    rows = []
+    for f in sorted(DATA.glob("*.tsv")):
+        track = read_ball_track(f)
+        ((a, b),) = split_flights(track)
+        obs = PointObservations(track.t_s[a:b], track.points[a:b])
+        along_z = fit_points(obs, BallisticModel(drag_k=0.02), BallisticFitConfig(fit_drag=True))
+        fitted = fit_points(obs, BallisticModel(drag_k=0.02), BallisticFitConfig(fit_drag=True, fit_gravity=True))
+        assert along_z.drag_k >= 0 and fitted.success and fitted.drag_k > 0 and not fitted.drag_k_note, f.name
+        assert fitted.residual_rms < 0.65 * along_z.residual_rms, f.name  # 0.47 vs 0.77 mm, 0.54 vs 2.08 mm
+        rows.append((along_z.drag_k_at_bound, np.linalg.norm(fitted.gravity), fitted.gravity_angle_deg))
+    assert [r[0] for r in rows] == [False, True]  # 3_throws: k = 0.043 with g along -z; 6_throws: at the bound
+    for _, norm, angle in rows:  # measured: 9.680 / 9.645 m/s^2, 0.44 / 0.48 deg
+        assert 9.6 < norm < 9.72 and 0.35 < angle < 0.55
+
+
 @pytest.mark.parametrize("with_R", [True, False])
 def test_residual_jacobian_matches_finite_differences(throw, with_R):
     from vismanip.estimation.ballistic_fit import _RayProblem
@@ -216,3 +276,21 @@ def test_residual_jacobian_matches_finite_differences(throw, with_R):
         e[i] = h
         fd = (prob.evaluate(x + e)[0] - prob.evaluate(x - e)[0]) / (2 * h)
         np.testing.assert_allclose(J[:, i], fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())
+
+
+def test_residual_jacobian_with_fitted_gravity_matches_finite_differences(throw):
+    from vismanip.estimation.ballistic_fit import _PointProblem, _RayProblem
+
+    cfg = BallisticFitConfig(fit_drag=True, fit_gravity=True, ball_radius_m=throw.ball_radius_m, step_s=0.01)
+    obs = throw.rays(np.random.default_rng(9), 0.5, sigma_radius_px=0.3)
+    points = PointObservations(obs.t_s, throw.model.positions(throw.p0, throw.v0, obs.t_s), 1e-3)
+    x = np.r_[throw.p0 + 0.01, throw.v0 - 0.02, 0.03, 0.1, -0.05, -9.7]
+    for prob in (_RayProblem(obs, 0.0, throw.model, cfg, True), _PointProblem(points, 0.0, throw.model, cfg, True)):
+        r, J = prob.evaluate(x)
+        assert J.shape[1] == 10
+        for i in range(10):
+            h = 1e-7 if i == 6 else 1e-6
+            e = np.zeros(10)
+            e[i] = h
+            fd = (prob.evaluate(x + e)[0] - prob.evaluate(x - e)[0]) / (2 * h)
+            np.testing.assert_allclose(J[:, i], fd, rtol=1e-4, atol=1e-4 * np.abs(fd).max())

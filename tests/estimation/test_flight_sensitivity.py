@@ -57,3 +57,22 @@ def test_sensitivities_match_finite_differences(k):
 def test_bad_step_raises():
     with pytest.raises(ValueError, match="step_s must be > 0"):
         propagate_with_sensitivity(P0, V0, 0.02, G, [0.1], step_s=0.0)
+
+
+@pytest.mark.parametrize("k, need_k", [(0.0, False), (0.0, True), (0.05, True)])
+def test_gravity_sensitivities_match_finite_differences(k, need_k):
+    """``need_g``: dp/dg and dv/dg (columns 7-9), closed form (k = 0) and integrated."""
+    ts = np.linspace(-0.25, 1.2, 23)
+    g = np.array([0.15, -0.1, -9.7])
+    fs = propagate_with_sensitivity(P0, V0, k, g, ts, 0.0, step_s=0.01, need_k=need_k, need_g=True)
+    plain = propagate_with_sensitivity(P0, V0, k, g, ts, 0.0, step_s=0.01, need_k=need_k)
+    assert fs.dp.shape == (len(ts), 3, 10) and plain.dp.shape == (len(ts), 3, 7)
+    np.testing.assert_allclose(fs.dp[:, :, :7], plain.dp, atol=1e-12)
+    np.testing.assert_allclose(fs.p, plain.p, atol=1e-12)
+    for i in range(3):
+        e = np.zeros(3)
+        e[i] = 1e-5
+        fa = propagate_with_sensitivity(P0, V0, k, g + e, ts, 0.0, step_s=0.01, need_k=need_k)
+        fb = propagate_with_sensitivity(P0, V0, k, g - e, ts, 0.0, step_s=0.01, need_k=need_k)
+        assert np.abs(fs.dp[:, :, 7 + i] - (fa.p - fb.p) / 2e-5).max() < 1e-7, i
+        assert np.abs(fs.dv[:, :, 7 + i] - (fa.v - fb.v) / 2e-5).max() < 1e-7, i

@@ -49,3 +49,13 @@ def test_errors_name_line_and_column(tmp_path, text, match):
 def test_missing_file(tmp_path):
     with pytest.raises(ValueError, match="no such file"):
         read_observations_csv(tmp_path / "nope.csv")
+
+
+def test_a_folder_or_a_binary_file_is_named(tmp_path):
+    """Issue 18: a folder said "no such file", a binary file a bare UnicodeDecodeError."""
+    with pytest.raises(ValueError, match=r"^.+: a folder, not a CSV file$"):
+        read_observations_csv(tmp_path)
+    binary = tmp_path / "image.csv"
+    binary.write_bytes(b"t_s,x,y,z\n\xff\xd8\xff")
+    with pytest.raises(ValueError, match=r"image.csv: not a text \(UTF-8\) CSV file: byte 10 is 0xff$"):
+        read_observations_csv(binary)

@@ -208,6 +208,8 @@ def _throw(args, src, rows, out: Console, err: Console) -> tuple[dict | None, st
     fits = estimate_throw.fit_throw(obs, args)
     label = str(args.rays_csv) if args.rays_csv else f"{args.video} (rays)"
     out.print(estimate_throw.fits_table(obs, fits, args, [], Path(args.video).name))
+    for note in estimate_throw.fit_notes(fits):
+        err.print(f"[yellow]note:[/yellow] {note}")
     if args.rays_csv:
         out.print(f"wrote {args.rays_csv}")
     failed = [name for name, est in fits.items() if not est.success]
@@ -221,12 +223,8 @@ def run(args: argparse.Namespace) -> int:
     """Run ``vismanip track-ball``; returns the exit status."""
     out = Console()
     err = Console(stderr=True, soft_wrap=True)
-    try:
-        _check_args(args)
-        src = VideoCameraSource(args.video, args.camera, rate_hz=args.rate_hz, t0_s=args.t0_s)
-    except ValueError as exc:
-        err.print(f"[red]error:[/red] {exc}")
-        return 2
+    _check_args(args)  # bad arguments or files: ValueError, which vismanip prints as its error
+    src = VideoCameraSource(args.video, args.camera, rate_hz=args.rate_hz, t0_s=args.t0_s)
     with src:
         detector = BallDetector(src.camera, BallDetectorConfig(ball_radius_m=float(args.ball_radius_m)))
         rows = detect_frames(src, detector, progress=not args.no_progress)

@@ -18,7 +18,15 @@ Levenberg-Marquardt (``scipy.optimize.least_squares``).
 
 Beyond the lecture (additions, each an option):
 
-- the drag constant ``k`` can be estimated too (``fit_drag``);
+- the drag constant ``k`` can be estimated too (``fit_drag``), constrained to ``k >= 0`` (a
+  bounded trust-region solve): drag never pushes a ball forward, and a fit that would take
+  ``k < 0`` stops at ``k = 0`` and says that the data do not determine ``k``
+  (:attr:`BallisticEstimate.drag_k_note`), as it does when the standard error of ``k`` exceeds
+  ``k``;
+- the gravity vector can be estimated too (``fit_gravity``, 3 more parameters): on motion
+  capture the world's vertical is rarely exactly gravity's, and a fit with gravity along
+  ``-z`` then bends the drag constant to make up for it
+  (:attr:`BallisticEstimate.gravity_angle_deg`: the fitted vector's angle from ``-z``);
 - the ball's apparent angular radius ``alpha_k`` with a known ball radius ``R`` is a range
   measurement, ``alpha = asin(R / |p_k - c_k|)``, added as residuals
   ``(alpha_hat_k - alpha_k) / sigma_alpha,k`` in the same problem (``use_radius``);
@@ -67,7 +75,10 @@ class BallisticFitConfig:
 
     Parameters
     ----------
-    fit_drag : also estimate the drag constant k (1/m), starting from the model's value.
+    fit_drag : also estimate the drag constant k (1/m), starting from the model's value,
+        constrained to k >= 0.
+    fit_gravity : also estimate the gravity vector (3 components, m/s^2), starting from the
+        model's.
     use_radius : use apparent-radius measurements as range residuals (needs ``ball_radius_m``).
     ball_radius_m : ball radius, m (tennis ball 0.0335 m); None disables the radius residuals.
     linear_weighting : weights of the linear start, ``"lecture"`` or ``"none"`` (see
@@ -79,6 +90,7 @@ class BallisticFitConfig:
     """
 
     fit_drag: bool = False
+    fit_gravity: bool = False
     use_radius: bool = True
     ball_radius_m: float | None = None
     linear_weighting: str = "lecture"
@@ -145,10 +157,10 @@ class BallisticEstimate:
     ----------
     p0, v0 : (3,) world position (m) and velocity (m/s) at ``t0_s``.
     t0_s : reference time, s.
-    drag_k : drag constant used or fitted, 1/m.
-    gravity : (3,) world gravity, m/s^2.
-    covariance : (n, n) covariance of ``(p0, v0[, k])`` (n = 7 when ``fit_drag``, else 6);
-        units m, m/s, 1/m.
+    drag_k : drag constant used or fitted (>= 0 when fitted), 1/m.
+    gravity : (3,) world gravity (given, or fitted with ``fit_gravity``), m/s^2.
+    covariance : (n, n) covariance of ``(p0, v0[, k][, g])`` (n = 6, + 1 with ``fit_drag``,
+        + 3 with ``fit_gravity``); units m, m/s, 1/m, m/s^2.
     success, reason : outcome of the fit.
     residual_rms : RMS over the observations of the centroid error norm: normalised image
         units (≈ rad) for rays, m for points.
@@ -156,6 +168,8 @@ class BallisticEstimate:
     n_obs : number of observations.
     nfev : residual evaluations.
     fit_drag : whether k was estimated.
+    fit_gravity : whether the gravity vector was estimated.
+    drag_k_at_bound : the fitted k stopped at its bound 0 (the data would take k < 0).
     covariance_scaled : True when the noise was unknown and the covariance was scaled by the
         residual variance.
     step_s : drag-integration node spacing, s.
@@ -186,15 +200,66 @@ class BallisticEstimate:
     converged: bool = False
     chi2: float = float("nan")
     dof: int = 0
+    fit_gravity: bool = False
+    drag_k_at_bound: bool = False
 
     @property
     def n_params(self) -> int:
-        return 7 if self.fit_drag else 6
+        return 6 + int(self.fit_drag) + 3 * int(self.fit_gravity)
 
     @property
     def x(self) -> np.ndarray:
-        """Parameter vector ``(p0, v0[, k])``."""
-        return np.r_[self.p0, self.v0, [self.drag_k]] if self.fit_drag else np.r_[self.p0, self.v0]
+        """Parameter vector ``(p0, v0[, k][, g])``."""
+        return np.r_[self.p0, self.v0, [self.drag_k] if self.fit_drag else [], self.gravity if self.fit_gravity else []]
+
+    def _std(self, i: int) -> float:
+        c = float(self.covariance[i, i]) if self.covariance.shape[0] > i else float("nan")
+        return math.sqrt(c) if c >= 0 else float("nan")
+
+    @property
+    def drag_k_std(self) -> float:
+        """Standard error of the fitted k, 1/m (NaN when k was not fitted)."""
+        return self._std(6) if self.fit_drag else float("nan")
+
+    @property
+    def drag_k_note(self) -> str:
+        """Why these data do not determine the fitted k ("" when they do, or k was not fitted):
+        k stopped at its bound 0, or its standard error exceeds its value.
+
+        >>> est = BallisticEstimate(p0=np.zeros(3), v0=np.ones(3), t0_s=0.0, drag_k=0.004, gravity=np.r_[0, 0, -9.81],
+        ...                         covariance=np.diag([1.0] * 6 + [0.01**2]), success=True, fit_drag=True)
+        >>> est.drag_k_note
+        'k = 0.0040 ± 0.0100 1/m: its standard error exceeds its value, so these data do not determine k'
+        """
+        if not (self.fit_drag and self.success):
+            return ""
+        if self.drag_k_at_bound:
+            return "k stopped at its bound 0 (these data would take k < 0, which no drag does): they do not determine k"
+        std = self.drag_k_std
+        if not std <= self.drag_k:
+            return f"k = {self.drag_k:.4f} ± {std:.4f} 1/m: its standard error exceeds its value, so these data do not determine k"
+        return ""
+
+    @property
+    def gravity_angle_deg(self) -> float:
+        """Angle between :attr:`gravity` and the world's -z, degrees.
+
+        >>> est = BallisticEstimate(p0=np.zeros(3), v0=np.zeros(3), t0_s=0.0, drag_k=0.0, gravity=np.r_[0.0, 1.0, -1.0],
+        ...                         covariance=np.eye(6), success=True)
+        >>> print(f"{est.gravity_angle_deg:.1f}")
+        45.0
+        """
+        g = np.asarray(self.gravity, dtype=float)
+        n = float(np.linalg.norm(g))
+        return float(np.degrees(np.arccos(np.clip(-g[2] / n, -1.0, 1.0)))) if n > 0 else float("nan")
+
+    @property
+    def gravity_std(self) -> np.ndarray:
+        """(3,) standard errors of the fitted gravity vector, m/s^2 (NaN when not fitted)."""
+        if not self.fit_gravity:
+            return np.full(3, np.nan)
+        i = 6 + int(self.fit_drag)
+        return np.array([self._std(i + j) for j in range(3)])
 
     def model(self) -> BallisticModel:
         """The fitted flight as a :class:`BallisticModel` (``drag_k`` clipped at 0)."""
@@ -203,7 +268,7 @@ class BallisticEstimate:
     def _flight(self, times_s: np.ndarray):
         return propagate_with_sensitivity(
             self.p0, self.v0, self.drag_k, self.gravity, times_s, self.t0_s,
-            step_s=self.step_s, need_k=self.fit_drag,
+            step_s=self.step_s, need_k=self.fit_drag, need_g=self.fit_gravity,
         )
 
     def predict(self, times_s: np.ndarray | float) -> np.ndarray:
@@ -217,7 +282,7 @@ class BallisticEstimate:
         if not self.success:
             return _no_prediction(f"no estimate: {self.reason}")
         fs = self._flight(np.array([float(t_s)]))
-        J = fs.dp[0][:, : self.n_params]
+        J = fs.dp[0][:, _theta_columns(self.fit_drag, self.fit_gravity)]
         return CatchPointPrediction(
             success=True, reason="", t_s=float(t_s), p=fs.p[0], v=fs.v[0], cov_p=J @ self.covariance @ J.T, var_t_s=0.0
         )
@@ -275,7 +340,7 @@ class BallisticEstimate:
                 break
         fs = self._flight(np.array([t]))
         p, v = fs.p[0], fs.v[0]
-        J = fs.dp[0][:, : self.n_params]
+        J = fs.dp[0][:, _theta_columns(self.fit_drag, self.fit_gravity)]
         nv = float(n @ v)
         if abs(nv) < 1e-12:
             return _no_prediction("the ball grazes the plane (velocity parallel to it)")
@@ -286,18 +351,26 @@ class BallisticEstimate:
         )
 
 
+def _theta_columns(fit_drag: bool, fit_gravity: bool) -> list[int]:
+    """The columns of the flight's sensitivities (p0 0-2, v0 3-5, k 6, g 7-9) that are fitted."""
+    return list(range(6)) + ([6] if fit_drag else []) + ([7, 8, 9] if fit_gravity else [])
+
+
 # ---------------------------------------------------------------------------------- problems
 class _Problem:
     """Whitened residuals and Jacobian of one fit, with the last evaluation cached so that
     SciPy's separate ``fun`` and ``jac`` calls integrate the flight once."""
 
-    def __init__(self, t_s: np.ndarray, t0: float, model: BallisticModel, fit_drag: bool, step_s: float):
+    def __init__(self, t_s: np.ndarray, t0: float, model: BallisticModel, fit_drag: bool, step_s: float,
+                 fit_gravity: bool = False):
         self.t_s = t_s
         self.t0 = t0
         self.g = np.asarray(model.gravity, dtype=float)
         self.k_fixed = float(model.drag_k)
         self.fit_drag = fit_drag
-        self.n_params = 7 if fit_drag else 6
+        self.fit_gravity = fit_gravity
+        self.cols = _theta_columns(fit_drag, fit_gravity)
+        self.n_params = len(self.cols)
         self.step_s = step_s
         self._key: bytes | None = None
         self._r: np.ndarray | None = None
@@ -306,9 +379,13 @@ class _Problem:
     def _k(self, x: np.ndarray) -> float:
         return float(x[6]) if self.fit_drag else self.k_fixed
 
+    def _g(self, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x[self.n_params - 3:], dtype=float) if self.fit_gravity else self.g
+
     def flight(self, x: np.ndarray):
         return propagate_with_sensitivity(
-            x[:3], x[3:6], self._k(x), self.g, self.t_s, self.t0, step_s=self.step_s, need_k=self.fit_drag
+            x[:3], x[3:6], self._k(x), self._g(x), self.t_s, self.t0, step_s=self.step_s, need_k=self.fit_drag,
+            need_g=self.fit_gravity,
         )
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
@@ -336,7 +413,7 @@ class _RayProblem(_Problem):
     """Normalised image-plane residuals (slide 17/54) and optional apparent-radius residuals."""
 
     def __init__(self, obs: RayObservations, t0: float, model: BallisticModel, config: BallisticFitConfig, fit_drag: bool):
-        super().__init__(obs.t_s, t0, model, fit_drag, config.step_s)
+        super().__init__(obs.t_s, t0, model, fit_drag, config.step_s, config.fit_gravity)
         n = len(obs)
         if obs.R_world_cam is not None:
             self.Rt = np.transpose(obs.R_world_cam, (0, 2, 1)).copy()  # R_cam_world per frame
@@ -380,7 +457,7 @@ class _RayProblem(_Problem):
 
     def evaluate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         fs = self.flight(x)
-        dP = fs.dp[:, :, : self.n_params]
+        dP = fs.dp[:, :, self.cols]
         xy, dxy = self.predict_xy(fs.p, dP)
         self._e_xy = xy - self.s
         r = (self._e_xy / self.sigma[:, None]).reshape(-1)
@@ -407,7 +484,7 @@ class _PointProblem(_Problem):
     """3-D position residuals ``(p_k - x_k) / sigma_m,k``."""
 
     def __init__(self, obs: PointObservations, t0: float, model: BallisticModel, config: BallisticFitConfig, fit_drag: bool):
-        super().__init__(obs.t_s, t0, model, fit_drag, config.step_s)
+        super().__init__(obs.t_s, t0, model, fit_drag, config.step_s, config.fit_gravity)
         self.x_meas = obs.points
         self.sigma = obs.sigma_m if obs.sigma_m is not None else np.ones(len(obs))
         self.noise_known = obs.sigma_m is not None
@@ -416,7 +493,7 @@ class _PointProblem(_Problem):
         fs = self.flight(x)
         self._e = fs.p - self.x_meas
         r = (self._e / self.sigma[:, None]).reshape(-1)
-        J = (fs.dp[:, :, : self.n_params] / self.sigma[:, None, None]).reshape(-1, self.n_params)
+        J = (fs.dp[:, :, self.cols] / self.sigma[:, None, None]).reshape(-1, self.n_params)
         return r, J
 
     def rms(self, x: np.ndarray) -> tuple[float, float]:
@@ -424,9 +501,10 @@ class _PointProblem(_Problem):
         return float(np.sqrt(np.mean(np.sum(self._e**2, axis=1)))), float("nan")
 
 
-def _initial_x(p0, v0, k: float, fit_drag: bool) -> np.ndarray:
+def _initial_x(p0, v0, k: float, fit_drag: bool, g: np.ndarray | None = None) -> np.ndarray:
+    """The start ``(p0, v0[, k][, g])``; a fitted k starts inside its bound k >= 0."""
     x = np.r_[np.asarray(p0, dtype=float).reshape(3), np.asarray(v0, dtype=float).reshape(3)]
-    return np.r_[x, [k]] if fit_drag else x
+    return np.r_[x, [max(float(k), 0.0)] if fit_drag else [], [] if g is None else np.asarray(g, dtype=float).reshape(3)]
 
 
 def _not_started(
@@ -444,6 +522,7 @@ def _not_started(
         reason=reason,
         n_obs=n_obs,
         fit_drag=problem.fit_drag,
+        fit_gravity=problem.fit_gravity,
         step_s=problem.step_s,
         linear=linear,
     )
@@ -464,8 +543,19 @@ def _gauss_newton_covariance(J: np.ndarray) -> tuple[np.ndarray, bool]:
     return np.linalg.inv(In) / np.outer(dsc, dsc), False
 
 
+def _least_squares(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig):
+    """SciPy's solve of ``problem`` from ``x0``: Levenberg-Marquardt, or with a fitted k the
+    bounded trust-region method (k >= 0; Levenberg-Marquardt takes no bounds)."""
+    if not problem.fit_drag:
+        return least_squares(problem.fun, x0, jac=problem.jac, method="lm", x_scale="jac",
+                             ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev)
+    lower = np.full(problem.n_params, -np.inf)
+    lower[6] = 0.0
+    return least_squares(problem.fun, x0, jac=problem.jac, method="trf", bounds=(lower, np.inf), x_scale="jac",
+                         ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev)
+
+
 def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs: int, linear) -> BallisticEstimate:
-    g = problem.g
     if not np.all(np.isfinite(x0)):
         nan3 = np.full(3, np.nan)
         return _not_started(problem, nan3, np.full(3, np.nan), problem.k_fixed, "initial estimate is not finite", n_obs, linear)
@@ -473,11 +563,11 @@ def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs:
     if m < problem.n_params:
         why = f"need at least {problem.n_params} residuals, got {m}"
         return _not_started(problem, x0[:3], x0[3:6], problem._k(x0), why, n_obs, linear)
-    sol = least_squares(
-        problem.fun, x0, jac=problem.jac, method="lm", x_scale="jac",
-        ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev,
-    )
-    x = sol.x
+    sol = _least_squares(problem, x0, config)
+    x = sol.x.copy()
+    at_bound = bool(problem.fit_drag and sol.active_mask[6] != 0)
+    if at_bound:
+        x[6] = 0.0  # on its bound (the trust-region method stops a hair inside it)
     r, J = problem._cached(x)
     finite = bool(np.all(np.isfinite(x)) and np.all(np.isfinite(r)))
     # status 0: stopped at max_nfev; the iterate is still the best one found (used as is by the
@@ -508,7 +598,7 @@ def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs:
         v0=x[3:6].copy(),
         t0_s=problem.t0,
         drag_k=problem._k(x),
-        gravity=g,
+        gravity=problem._g(x).copy(),
         covariance=cov,
         success=success,
         reason=reason,
@@ -523,6 +613,8 @@ def _solve(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig, n_obs:
         converged=converged,
         chi2=float(r @ r),
         dof=int(dof),
+        fit_gravity=problem.fit_gravity,
+        drag_k_at_bound=at_bound,
     )
 
 
@@ -560,7 +652,8 @@ def refine_rays(
     config = _config(config)
     problem = _RayProblem(obs, float(t0_s), model, config, config.fit_drag)
     k0 = model.drag_k if drag_k0 is None else float(drag_k0)
-    return _solve(problem, _initial_x(p0, v0, k0, config.fit_drag), config, len(obs), linear)
+    return _solve(problem, _initial_x(p0, v0, k0, config.fit_drag, problem.g if config.fit_gravity else None),
+                  config, len(obs), linear)
 
 
 def refine_points(
@@ -579,11 +672,12 @@ def refine_points(
     config = _config(config)
     problem = _PointProblem(obs, float(t0_s), model, config, config.fit_drag)
     k0 = model.drag_k if drag_k0 is None else float(drag_k0)
-    return _solve(problem, _initial_x(p0, v0, k0, config.fit_drag), config, len(obs), linear)
+    return _solve(problem, _initial_x(p0, v0, k0, config.fit_drag, problem.g if config.fit_gravity else None),
+                  config, len(obs), linear)
 
 
 def _from_linear_failure(lin: LinearBallisticFit, model: BallisticModel, config: BallisticFitConfig, n: int) -> BallisticEstimate:
-    npar = 7 if config.fit_drag else 6
+    npar = 6 + int(config.fit_drag) + 3 * int(config.fit_gravity)
     return BallisticEstimate(
         p0=lin.p0,
         v0=lin.v0,
@@ -595,6 +689,7 @@ def _from_linear_failure(lin: LinearBallisticFit, model: BallisticModel, config:
         reason=f"linear start failed: {lin.reason}",
         n_obs=n,
         fit_drag=config.fit_drag,
+        fit_gravity=config.fit_gravity,
         step_s=config.step_s,
         linear=lin,
     )

@@ -1,4 +1,4 @@
-"""Ball flight with its sensitivities to the initial state and the drag constant.
+"""Ball flight with its sensitivities to the initial state, the drag constant and gravity.
 
 The nonlinear refinement of the lecture (000, "Trajectory Estimation", slide 17/54) fits
 ``(p0, p0_dot)`` of the drag model
@@ -17,7 +17,8 @@ that, and gives no derivatives. Here the flight and its variational equations
     d/dt dv/dθ = A(v) dv/dθ + da/dk e_k^T,   A(v) = -k (|v| I + v v^T / |v|),  da/dk = -|v| v
 
 (θ = (p0, v0, k); ``dp/dp0 = I`` and ``dv/dp0 = 0`` hold exactly since the acceleration does not
-depend on the position) are integrated with classical RK4 on a coarse grid of nodes (``step_s``,
+depend on the position; with ``need_g`` also θ's gravity vector g, whose block obeys
+``d/dt dv/dg = A(v) dv/dg + I``) are integrated with classical RK4 on a coarse grid of nodes (``step_s``,
 25 ms by default) and evaluated at the query times by cubic Hermite interpolation between the
 nodes, which uses the derivatives at both ends (positions from velocities, velocities from
 accelerations, sensitivities likewise). Gravity alone gives a quadratic, which RK4 and the
@@ -47,8 +48,9 @@ class FlightSensitivity:
     p : (N, 3) world positions at the query times, m.
     v : (N, 3) world velocities, m/s.
     dp : (N, 3, 7) derivatives of ``p`` with respect to ``θ = (p0 (3), v0 (3), k)``: m/m,
-        m/(m/s) = s, m/(1/m) = m^2.
-    dv : (N, 3, 7) derivatives of ``v`` with respect to ``θ``.
+        m/(m/s) = s, m/(1/m) = m^2; (N, 3, 10) with ``need_g``: then also the gravity
+        vector's 3 components, m/(m/s^2) = s^2.
+    dv : (N, 3, 7) (or (N, 3, 10)) derivatives of ``v`` with respect to ``θ``.
     """
 
     p: np.ndarray
@@ -58,10 +60,11 @@ class FlightSensitivity:
 
 
 def _rhs(y: np.ndarray, g: np.ndarray, k: float) -> np.ndarray:
-    """Time derivative of the packed velocity block ``y = [v | dv/dv0 | dv/dk]`` (3, 5).
+    """Time derivative of the packed velocity block ``y = [v | dv/dv0 | dv/dk]`` (3, 5), or
+    ``[v | dv/dv0 | dv/dk | dv/dg]`` (3, 8).
 
     Column 0: ``a = g - k |v| v``; columns 1-4: ``A(v) S + da/dk e_k^T`` with
-    ``A(v) S = -k (|v| S + v (v^T S) / |v|)``.
+    ``A(v) S = -k (|v| S + v (v^T S) / |v|)``; columns 5-7: ``A(v) S + I`` (da/dg = I).
     """
     v = y[:, 0]
     speed = math.sqrt(float(v @ v))
@@ -71,28 +74,31 @@ def _rhs(y: np.ndarray, g: np.ndarray, k: float) -> np.ndarray:
         out = np.zeros_like(y)
     out[:, 0] = g - (k * speed) * v
     out[:, 4] -= speed * v
+    if y.shape[1] > 5:
+        out[:, 5:8] += np.eye(3)
     return out
 
 
 def _integrate_nodes(
-    v0: np.ndarray, g: np.ndarray, k: float, tau_end: float, step_s: float
+    v0: np.ndarray, g: np.ndarray, k: float, tau_end: float, step_s: float, columns: int = 5
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """RK4 nodes from tau = 0 to ``tau_end`` (either sign).
 
     The state is packed in two (3, 5) blocks: ``Y = [p - p0 | d(p)/d(v0) | d(p)/dk]`` and
-    ``y = [v | d(v)/d(v0) | d(v)/dk]``, with ``dY/dt = y`` and ``dy/dt = _rhs(y)``.
+    ``y = [v | d(v)/d(v0) | d(v)/dk]``, with ``dY/dt = y`` and ``dy/dt = _rhs(y)``;
+    ``columns = 8`` appends the derivatives with respect to g.
 
-    Returns (tau (M,), Y (M, 3, 5), y (M, 3, 5), ydot (M, 3, 5)), nodes ordered by increasing |tau|.
+    Returns (tau (M,), Y (M, 3, c), y (M, 3, c), ydot (M, 3, c)), nodes ordered by increasing |tau|.
     """
     n = max(1, math.ceil(abs(tau_end) / step_s - 1e-9))
     h = tau_end / n
     M = n + 1
     tau = np.linspace(0.0, tau_end, M)
-    Ys = np.zeros((M, 3, 5))
-    ys = np.zeros((M, 3, 5))
-    yds = np.zeros((M, 3, 5))
-    Y = np.zeros((3, 5))
-    y = np.zeros((3, 5))
+    Ys = np.zeros((M, 3, columns))
+    ys = np.zeros((M, 3, columns))
+    yds = np.zeros((M, 3, columns))
+    Y = np.zeros((3, columns))
+    y = np.zeros((3, columns))
     y[:, 0] = v0
     y[:, 1:4] = np.eye(3)
     f1 = _rhs(y, g, k)
@@ -149,8 +155,10 @@ def propagate_with_sensitivity(
     *,
     step_s: float = 0.025,
     need_k: bool = True,
+    need_g: bool = False,
 ) -> FlightSensitivity:
-    """Positions, velocities and their derivatives w.r.t. ``(p0, v0, k)`` at ``times_s``.
+    """Positions, velocities and their derivatives w.r.t. ``(p0, v0, k)`` (and with ``need_g``
+    the gravity vector) at ``times_s``.
 
     Parameters
     ----------
@@ -162,6 +170,8 @@ def propagate_with_sensitivity(
     step_s : largest RK4 step between interpolation nodes, s.
     need_k : when False and ``drag_k == 0`` the closed-form parabola is used and the
         k-derivative is left at zero.
+    need_g : also the derivatives with respect to the 3 components of ``gravity`` (columns
+        7-9 of ``dp`` and ``dv``).
 
     Returns
     -------
@@ -176,8 +186,9 @@ def propagate_with_sensitivity(
     N = len(tau_q)
     P = np.empty((N, 3))
     V = np.empty((N, 3))
-    dP = np.zeros((N, 3, 7))
-    dV = np.zeros((N, 3, 7))
+    n_theta = 10 if need_g else 7
+    dP = np.zeros((N, 3, n_theta))
+    dV = np.zeros((N, 3, n_theta))
     dP[:, :, :3] = np.eye(3)
     if drag_k == 0.0 and not need_k:
         # closed form: p = p0 + v0 tau + g tau^2 / 2 (slide 16/54)
@@ -185,6 +196,9 @@ def propagate_with_sensitivity(
         V[:] = v0 + np.outer(tau_q, g)
         dP[:, :, 3:6] = tau_q[:, None, None] * np.eye(3)
         dV[:, :, 3:6] = np.eye(3)
+        if need_g:
+            dP[:, :, 7:10] = 0.5 * tau_q[:, None, None] ** 2 * np.eye(3)
+            dV[:, :, 7:10] = tau_q[:, None, None] * np.eye(3)
         return FlightSensitivity(p=P, v=V, dp=dP, dv=dV)
     for sign in (1.0, -1.0):
         idx = np.where(tau_q >= 0.0)[0] if sign > 0 else np.where(tau_q < 0.0)[0]
@@ -197,7 +211,7 @@ def propagate_with_sensitivity(
             dP[idx, :, 3:6] = 0.0
             dV[idx, :, 3:6] = np.eye(3)
             continue
-        tau, Yn, yn, ydn = _integrate_nodes(v0, g, float(drag_k), tau_end, step_s)
+        tau, Yn, yn, ydn = _integrate_nodes(v0, g, float(drag_k), tau_end, step_s, n_theta - 2)
         Yq = _hermite(tq, tau, Yn, yn)
         yq = _hermite(tq, tau, yn, ydn)
         P[idx] = p0 + Yq[:, :, 0]

@@ -29,21 +29,35 @@ RAY_COLUMNS = ("t_s", "cx", "cy", "cz", "dx", "dy", "dz")
 POINT_COLUMNS = ("t_s", "x", "y", "z")
 
 
+def _text_lines(path: Path) -> list[tuple[int, str]]:
+    """The numbered lines of ``path`` that are neither empty nor comments; a ValueError naming
+    the file when it is missing, a folder, unreadable or not UTF-8 text."""
+    if path.is_dir():
+        raise ValueError(f"{path}: a folder, not a CSV file")
+    if not path.exists():
+        raise ValueError(f"{path}: no such file")
+    try:
+        with path.open("r", encoding="utf-8", newline="") as fh:
+            return [(i, line) for i, line in enumerate(fh, start=1) if line.strip() and not line.lstrip().startswith("#")]
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a text (UTF-8) CSV file: byte {exc.start} is 0x{exc.object[exc.start]:02x}") from None
+    except OSError as exc:
+        raise ValueError(f"{path}: cannot read it: {exc.strerror or exc}") from None
+
+
 def read_observations_csv(path: str | Path) -> RayObservations | PointObservations:
     """Read rays or 3-D points from a CSV file (see module doc).
 
     Raises
     ------
     ValueError
-        The message names the file, the line and the column of the first problem: missing or
+        The message names the file, the line and the column of the first problem: a missing
+        file, a folder, a file that is not UTF-8 text, missing or
         ambiguous columns, a row with the wrong number of fields, a value that is not a finite
         number, a zero-length direction, times that do not increase, fewer than 3 rows.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such file")
-    with path.open("r", encoding="utf-8", newline="") as fh:
-        lines = [(i, line) for i, line in enumerate(fh, start=1) if line.strip() and not line.lstrip().startswith("#")]
+    lines = _text_lines(path)
     if not lines:
         raise ValueError(f"{path}: empty file (expected a header row and observations)")
     header_line, header_text = lines[0]
