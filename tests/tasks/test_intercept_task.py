@@ -50,6 +50,20 @@ def test_cup_that_never_enters_the_volume_is_a_reasoned_miss(world):
     assert out.metrics["time_in_volume_s"] == 0.0
 
 
+def test_cup_knocked_away_before_the_volume_is_reported_as_a_hit_outside(world):
+    """Issue 18, rough edge 12: a cup the paddle touched outside the box, so that it never
+    entered, was labelled "never entered the working volume"; the contact comes first."""
+    vol = working_volume_of(SCEN)
+    p0 = (1.5, 1.0, 1.0)
+    task = InterceptTask(CupThrow(p0, _aimed(p0, (2.5, 1.5, 0.8), 0.3)), vol, ThrownCupConfig(drag_coefficient=0.0), duration_s=0.5)
+    assert _run(world, task).reason == "never entered the working volume"
+    task.contact_outside_t = 0.05  # the paddle's touch outside the box, as after_step records it
+    out = task.outcome(world, {"failure_reason": "unreachable"})
+    assert not out.success and out.reason == "hit outside the working volume"
+    assert out.metrics["entered_volume"] is False and out.metrics["hit_before_entering"] is True
+    assert out.metrics["paddle_contact_outside_t_s"] == 0.05
+
+
 def test_paddle_contact_inside_the_volume_is_an_interception(world):
     vol = working_volume_of(SCEN)
     # the paddle at home faces +x at the volume's centre; throw the cup at its face

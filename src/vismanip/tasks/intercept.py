@@ -787,9 +787,11 @@ class InterceptTask:
     - success ("intercepted"): a contact between the paddle geom and the cup while the cup's
       centre is inside the working volume (Ch. III-IV: "the robot's working volume ... the
       end-effector is at the centre of this volume");
-    - "never entered the working volume": the cup's centre was never inside the box, so no
-      interception is possible (the thesis' "operator error", Ch. IV);
-    - "hit outside the working volume": the paddle touched the cup, but only outside the box;
+    - "hit outside the working volume": the paddle touched the cup, but only outside the box
+      (before it entered, knocking it away, or after it left);
+    - "never entered the working volume": the cup's centre was never inside the box and the
+      paddle never touched it, so no interception was possible (the thesis' "operator
+      error", Ch. IV);
     - "missed" (or the skill's own ``failure_reason``: "not detected", "unreachable", ...).
 
     Metrics: contact time, miss distance (the least paddle-to-cup surface distance while the
@@ -1007,10 +1009,10 @@ class InterceptTask:
         detail = ""
         if success:
             kind = InterceptOutcome.INTERCEPTED
+        elif self.contact_outside_t is not None:  # also a cup knocked away before it could enter
+            kind = InterceptOutcome.HIT_OUTSIDE
         elif self.entered_t is None:
             kind = InterceptOutcome.NEVER_ENTERED
-        elif self.contact_outside_t is not None:
-            kind = InterceptOutcome.HIT_OUTSIDE
         elif skill_report.get(ReportKey.FAILURE_REASON):
             kind, detail = InterceptOutcome.SKILL_GAVE_UP, str(skill_report[ReportKey.FAILURE_REASON])
         else:
@@ -1031,6 +1033,7 @@ class InterceptTask:
             "entered_volume_t_s": self.entered_t,
             "time_in_volume_s": self.inside_steps * dt,
             "paddle_contact_outside_t_s": self.contact_outside_t,
+            "hit_before_entering": self.contact_outside_t is not None and (self.entered_t is None or self.contact_outside_t < self.entered_t),
             "arm_contact_t_s": self.arm_contact_t,
         }
         metrics.update(self._estimate_errors(skill_report))
