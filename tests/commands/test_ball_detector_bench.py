@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+
 import pytest
 
 from vismanip.commands import ball_detector_bench as cmd
@@ -16,11 +17,14 @@ def _args(*argv):
     return p.parse_args(list(argv))
 
 
-def test_bad_arguments_exit_2(capsys):
-    assert cmd.run(_args("--distances", "x")) == 2
-    assert cmd.run(_args("--distances", "20")) == 2
-    assert cmd.run(_args("--positions", "0")) == 2
-    assert "error" in capsys.readouterr().err
+def test_bad_arguments_raise_a_value_error_naming_the_option():
+    """vismanip prints them as "vismanip ball-detector-bench: error: ..." with exit status 2."""
+    with pytest.raises(ValueError, match=r"^--distances: expected comma-separated distances in m, got 'x'"):
+        cmd.run(_args("--distances", "x"))
+    with pytest.raises(ValueError, match=r"^--distances: expected distances in \[0.3, 10\] m"):
+        cmd.run(_args("--distances", "20"))
+    with pytest.raises(ValueError, match=r"expected --positions >= 1"):
+        cmd.run(_args("--positions", "0"))
 
 
 @pytest.mark.sim

@@ -8,6 +8,8 @@ import math
 
 import cv2
 import numpy as np
+import re
+
 import pytest
 
 from vismanip.camera.kinect import kinect_thesis_camera
@@ -65,14 +67,14 @@ def test_blur_velocity_on_a_frame(tmp_path, capsys):
 
 def test_blur_velocity_errors(tmp_path, capsys):
     img, dep, _ = _write_frame(tmp_path)
-    assert blur_velocity.run(_args(blur_velocity, str(tmp_path / "none.png"), "--depth", str(dep))) == 2
-    assert "cannot read image" in capsys.readouterr().err
-    assert blur_velocity.run(_args(blur_velocity, str(img), "--depth", str(dep), "--exposure-s", "0")) == 2
-    assert "--exposure-s: expected a value > 0" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("cannot read image")):
+        blur_velocity.run(_args(blur_velocity, str(tmp_path / "none.png"), "--depth", str(dep)))
+    with pytest.raises(ValueError, match=re.escape("--exposure-s: expected a value > 0")):
+        blur_velocity.run(_args(blur_velocity, str(img), "--depth", str(dep), "--exposure-s", "0"))
     small = tmp_path / "small.png"
     cv2.imwrite(str(small), np.zeros((10, 10, 3), np.uint8))
-    assert blur_velocity.run(_args(blur_velocity, str(img), "--depth", str(dep), "--background-m", "3.4", "--background-image", str(small))) == 2
-    assert "--background-image: expected an image of" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("--background-image: expected an image of")):
+        blur_velocity.run(_args(blur_velocity, str(img), "--depth", str(dep), "--background-m", "3.4", "--background-image", str(small)))
     # nothing closer than a background at 1 m: no object
     rc = blur_velocity.run(_args(blur_velocity, str(img), "--depth", str(dep), "--background-m", "1.0", "--min-depth-m", "0.5"))
     assert rc == 1
@@ -90,4 +92,5 @@ def test_blur_synthetic_command(tmp_path, capsys):
     data = json.loads(out.read_text())
     assert len(data["rows"]) == 6
     assert data["speed_error_max"] < 0.05
-    assert blur_synthetic.run(_args(blur_synthetic, "--depth-min-m", "3", "--depth-max-m", "2")) == 2
+    with pytest.raises(ValueError):
+        blur_synthetic.run(_args(blur_synthetic, "--depth-min-m", "3", "--depth-max-m", "2"))

@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+import re
+
 import pytest
 
 from vismanip.commands import calibrate
@@ -37,26 +39,22 @@ def test_calibrate_writes_json(tmp_path, capsys):
 
 
 def test_bad_board_string(capsys):
-    rc = calibrate.run(_args(str(DATA / "left01.jpg"), "--board", "9by6", "--square-m", "0.025"))
-    assert rc == 2
-    assert "expected COLSxROWS" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("expected COLSxROWS")):
+        calibrate.run(_args(str(DATA / "left01.jpg"), "--board", "9by6", "--square-m", "0.025"))
 
 
 def test_unreadable_images(tmp_path, capsys):
-    rc = calibrate.run(_args(str(tmp_path / "missing.jpg"), "--board", "9x6", "--square-m", "0.025"))
-    assert rc == 2
-    assert "missing.jpg" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("missing.jpg")):
+        calibrate.run(_args(str(tmp_path / "missing.jpg"), "--board", "9x6", "--square-m", "0.025"))
     junk = tmp_path / "junk.jpg"
     junk.write_bytes(b"not an image")
-    rc = calibrate.run(_args(str(junk), "--board", "9x6", "--square-m", "0.025"))
-    assert rc == 2
-    assert "not an image OpenCV can read" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("not an image OpenCV can read")):
+        calibrate.run(_args(str(junk), "--board", "9x6", "--square-m", "0.025"))
 
 
 def test_bad_square_size(capsys):
-    rc = calibrate.run(_args(str(DATA / "left01.jpg"), "--board", "9x6", "--square-m", "-1"))
-    assert rc == 2
-    assert "--square-m" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("--square-m")):
+        calibrate.run(_args(str(DATA / "left01.jpg"), "--board", "9x6", "--square-m", "-1"))
 
 
 def test_too_few_views_fails_with_status_1(tmp_path, capsys):

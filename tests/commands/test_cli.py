@@ -19,6 +19,25 @@ def test_every_subcommand_has_help(capsys):
                 assert action.help, f"{name} {action.option_strings} has no help"
 
 
+def test_help_is_plain_text_and_names_the_defaults():
+    """Issue 18, rough edge 10: descriptions showed raw reST (double backquotes, :mod:), and
+    plan-toss's options had metavars without defaults."""
+    import argparse
+
+    parser = build_parser()
+    sub = [a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"][0]
+    for name, p in sub.choices.items():
+        text = p.format_help()
+        for markup in ("``", ":mod:", ":func:", ":class:", ":meth:", "::\n"):
+            assert markup not in text, (name, markup)
+        for action in p._actions:
+            d = action.default
+            if action.option_strings and d not in (None, False, argparse.SUPPRESS, "", []) and action.dest != "help":
+                assert "default" in action.help, (name, action.option_strings)
+    plan = sub.choices["plan-toss"].format_help()
+    assert "(default 100)" in plan and "(default 0.02)" in " ".join(plan.split())
+
+
 def test_main_without_command_prints_help(capsys):
     assert main([]) == 0
     assert "vismanip catch" in capsys.readouterr().out

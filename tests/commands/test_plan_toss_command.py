@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
+
+import pytest
 
 from vismanip.commands import plan_toss
 
@@ -34,7 +37,7 @@ def test_plan_toss_writes_json(tmp_path, capsys):
 
 
 def test_bad_arguments(capsys):
-    assert plan_toss.run(_args("--trials", "0")) == 2
-    assert "--trials" in capsys.readouterr().err
-    assert plan_toss.run(_args("--beyond-min-m", "0.5", "--beyond-max-m", "0.2")) == 2
-    assert "--beyond-min-m" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("--trials")):
+        plan_toss.run(_args("--trials", "0"))
+    with pytest.raises(ValueError, match=re.escape("--beyond-min-m")):
+        plan_toss.run(_args("--beyond-min-m", "0.5", "--beyond-max-m", "0.2"))

@@ -20,8 +20,10 @@ def _args(tmp_path, **kw):
 
 
 def test_rejects_a_scenario_of_another_kind(tmp_path):
-    assert stereo_plots.run(_args(tmp_path, scenario="standard")) == 2
-    assert stereo_plots.run(_args(tmp_path, trial=-1)) == 2
+    with pytest.raises(ValueError):
+        stereo_plots.run(_args(tmp_path, scenario="standard"))
+    with pytest.raises(ValueError):
+        stereo_plots.run(_args(tmp_path, trial=-1))
 
 
 @pytest.mark.sim

@@ -15,6 +15,8 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import re
+
 import pytest
 
 from vismanip.commands import stereo_points
@@ -102,13 +104,13 @@ def test_max_points_caps_and_errors_exit_2(tmp_path, capsys):
     pts = json.loads(out.read_text())
     assert 0 < len(pts) <= 25
     assert abs(np.median([p["disparity_px"] for p in pts]) - 4.0) < 0.05
-    assert stereo_points.run(_args(str(tmp_path / "nope.png"), str(tmp_path / "r.png"), "--json", str(out))) == 2
-    assert "cannot read left image" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("cannot read left image")):
+        stereo_points.run(_args(str(tmp_path / "nope.png"), str(tmp_path / "r.png"), "--json", str(out)))
     cv2.imwrite(str(tmp_path / "small.png"), tex[:100])
-    assert stereo_points.run(_args(str(tmp_path / "l.png"), str(tmp_path / "small.png"), "--json", str(out))) == 2
-    assert "RIGHT: expected the size of LEFT" in capsys.readouterr().err
-    assert stereo_points.run(_args(str(tmp_path / "l.png"), str(tmp_path / "r.png"), "--json", str(out), "--fb-max-px", "0")) == 2
-    assert "fb_max_px" in capsys.readouterr().err
+    with pytest.raises(ValueError, match=re.escape("RIGHT: expected the size of LEFT")):
+        stereo_points.run(_args(str(tmp_path / "l.png"), str(tmp_path / "small.png"), "--json", str(out)))
+    with pytest.raises(ValueError, match=re.escape("fb_max_px")):
+        stereo_points.run(_args(str(tmp_path / "l.png"), str(tmp_path / "r.png"), "--json", str(out), "--fb-max-px", "0"))
     # a vertical shift breaks the row (epipolar) check: exit 1 and an empty list
     cv2.imwrite(str(tmp_path / "v.png"), np.roll(tex, 3, axis=0))
     assert stereo_points.run(_args(str(tmp_path / "l.png"), str(tmp_path / "v.png"), "--json", str(out), "--disparity-range", "-5", "5")) == 1

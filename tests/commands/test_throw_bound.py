@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
+
+import pytest
 
 from vismanip.commands import throw_bound
 
@@ -26,6 +29,7 @@ def test_bound_table_and_json(tmp_path, capsys):
 
 
 def test_bad_arguments(capsys):
-    assert throw_bound.run(_args("--sigma-px", "0")) == 2
-    assert "--sigma-px: expected a value > 0" in capsys.readouterr().err
-    assert throw_bound.run(_args("--trials", "-1")) == 2
+    with pytest.raises(ValueError, match=re.escape("--sigma-px: expected a value > 0")):
+        throw_bound.run(_args("--sigma-px", "0"))
+    with pytest.raises(ValueError):
+        throw_bound.run(_args("--trials", "-1"))

@@ -3,6 +3,8 @@
 import argparse
 import json
 
+import re
+
 import pytest
 
 from vismanip.commands import toss
@@ -42,8 +44,9 @@ def test_repeat_throws_at_new_random_cups(tmp_path):
 
 
 def test_bad_arguments_exit_with_status_2(capsys):
-    assert toss.run(_args("--repeat", "-1")) == 2
-    assert toss.run(_args("--scenario", "standard")) == 2
-    assert "task kind 'toss'" in capsys.readouterr().out
+    with pytest.raises(ValueError):
+        toss.run(_args("--repeat", "-1"))
+    with pytest.raises(ValueError, match=re.escape("task kind 'toss'")):
+        toss.run(_args("--scenario", "standard"))
     with pytest.raises(SystemExit):
         _args("--perception", "sonar")

@@ -29,6 +29,7 @@ from pathlib import Path
 
 from ..bench.scenario import load_scenario, scenario_names
 from ._common import add_object_options, scenario_with_objects
+from ._text import finish_help
 
 NAME = "arm-server"
 HELP = "run the lab's world and arm as a separate process, driven over the UDP link"
@@ -54,6 +55,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         "holds (default 0.02 s)")
     parser.add_argument("--once", action="store_true", help="exit when the first client leaves")
     add_object_options(parser)
+    finish_help(parser, __doc__)
 
 
 def _key(args: argparse.Namespace) -> tuple[bytes, bool]:

@@ -42,6 +42,7 @@ from ..spatial import inv_T, transform_points
 from ..vision.ball_detector import BallDetectorConfig, _window, cluster_mask, detect_ball
 from ..vision.color_markers import BlobConfig, HSVRange, detect_color_blob
 from ._common import args_for_json, write_json
+from ._text import finish_help
 
 NAME = "ball-detector-bench"
 HELP = "accuracy, shading bias and speed of the HLS ball detector on frames rendered by the lab"
@@ -59,6 +60,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeats", type=int, default=200, metavar="N", help="timing repetitions per measurement (count; default 200)")
     parser.add_argument("--seed", type=int, default=0, metavar="SEED", help="random seed of the noise and jitter (integer)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the numbers as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _noisy(rgb: np.ndarray, rng: np.random.Generator, sigma: float) -> np.ndarray:
@@ -91,20 +93,17 @@ def _cpu_ms(f, repeats: int) -> float:
     return float(np.median(samples))
 
 
-def _checked_distances(args: argparse.Namespace, err: Console) -> list[float] | None:
-    """The ``--distances`` (m) once all the arguments are checked, or None after printing what
-    is wrong with them."""
+def _checked_distances(args: argparse.Namespace) -> list[float]:
+    """The ``--distances`` (m) once all the arguments are checked; a ValueError naming the
+    option that is wrong."""
     try:
         distances = [float(x) for x in str(args.distances).split(",") if x.strip()]
     except ValueError:
-        err.print(f"[red]error:[/red] --distances: expected comma-separated distances in m, got {args.distances!r}")
-        return None
+        raise ValueError(f"--distances: expected comma-separated distances in m, got {args.distances!r}")
     if not distances or any(not 0.3 <= d <= 10.0 for d in distances):
-        err.print(f"[red]error:[/red] --distances: expected distances in [0.3, 10] m, got {args.distances!r}")
-        return None
+        raise ValueError(f"--distances: expected distances in [0.3, 10] m, got {args.distances!r}")
     if args.positions < 1 or args.repeats < 1 or args.noise < 0:
-        err.print(f"[red]error:[/red] expected --positions >= 1, --repeats >= 1, --noise >= 0, got {args.positions}, {args.repeats}, {args.noise}")
-        return None
+        raise ValueError(f"expected --positions >= 1, --repeats >= 1, --noise >= 0, got {args.positions}, {args.repeats}, {args.noise}")
     return distances
 
 
@@ -237,10 +236,7 @@ def _print_tables(out: Console, results: dict, noise: float) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip ball-detector-bench``; returns the exit status."""
     out = Console()
-    err = Console(stderr=True, soft_wrap=True)
-    distances = _checked_distances(args, err)
-    if distances is None:
-        return 2
+    distances = _checked_distances(args)
     rng = np.random.default_rng(args.seed)
     world = _lab_world()
     cam = intrinsics_of(FIX_CAMERA)

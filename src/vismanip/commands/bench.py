@@ -30,6 +30,7 @@ from ._common import (
     summary_table,
     write_json,
 )
+from ._text import finish_help
 
 NAME = "bench"
 HELP = "run a campaign of one skill on a scenario and report success rates"
@@ -69,6 +70,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--max-age-s", type=float, default=0.02, metavar="S",
                         help="with --link udp: a command older than this is not applied, the arm holds (default 0.02 s)")
     add_object_options(parser)
+    finish_help(parser, __doc__)
 
 
 def _link_options(args: argparse.Namespace):

@@ -31,6 +31,7 @@ from ..vision.blur_synthetic import (
     BlurSweep,
     blur_error_study,
 )
+from ._text import finish_help
 
 NAME = "blur-synthetic"
 HELP = "error statistics of the motion-blur velocity estimator on synthetic rendered streaks"
@@ -47,6 +48,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--exposure-s", type=float, default=KINECT_EXPOSURE_S, metavar="S", help="exposure time, s")
     parser.add_argument("--seed", type=int, default=0, help="random seed; no unit")
     parser.add_argument("--json", metavar="PATH", default=None, help="write every frame's errors as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _stats(x: np.ndarray) -> tuple[float, float]:
@@ -57,13 +59,10 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip blur-synthetic``; returns the exit status."""
     out = Console()
-    err = Console(stderr=True, soft_wrap=True)
     if not 0 < args.depth_min_m <= args.depth_max_m:
-        err.print(f"[red]error:[/red] --depth-min-m/--depth-max-m: expected 0 < min <= max (m), got {args.depth_min_m!r}, {args.depth_max_m!r}")
-        return 2
+        raise ValueError(f"--depth-min-m/--depth-max-m: expected 0 < min <= max (m), got {args.depth_min_m!r}, {args.depth_max_m!r}")
     if not args.direction_step_deg > 0 or not args.exposure_s > 0 or args.subframes < 1 or min(args.speeds_mps) <= 0:
-        err.print("[red]error:[/red] expected --direction-step-deg > 0 deg, --exposure-s > 0 s, --subframes >= 1 and speeds > 0 m/s")
-        return 2
+        raise ValueError("expected --direction-step-deg > 0 deg, --exposure-s > 0 s, --subframes >= 1 and speeds > 0 m/s")
     dirs = tuple(float(d) for d in np.arange(0.0, 360.0, args.direction_step_deg))
     rows = blur_error_study(
         kinect_thesis_camera(), args.exposure_s, BlurSweep(tuple(args.speeds_mps), dirs, (args.depth_min_m, args.depth_max_m)),

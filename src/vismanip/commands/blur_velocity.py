@@ -32,6 +32,7 @@ from ..camera.kinect import KINECT_EXPOSURE_S, kinect_thesis_camera
 from ..camera.pinhole import PinholeCamera
 from ..vision.depth_blobs import THESIS_AREA_RANGE_MM2, detect_depth_blob
 from ..vision.motion_blur import BlurConfig, blur_velocity
+from ._text import finish_help
 
 NAME = "blur-velocity"
 HELP = "velocity of a moving object from the motion blur in one RGB-D frame (thesis papers/004)"
@@ -69,6 +70,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--theta", choices=["depth", "zero"], default="depth", help="angle to the image plane from the depth difference (eqs. 14-15) or 0; no unit")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random directions; no unit")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the result as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _camera(args: argparse.Namespace, width: int, height: int) -> PinholeCamera:
@@ -100,41 +102,34 @@ class _Inputs:
     raw_depth: np.ndarray
 
 
-def _read_inputs(args: argparse.Namespace, err: Console) -> _Inputs | None:
-    """The checked images and options, or None after printing what is wrong."""
+def _read_inputs(args: argparse.Namespace) -> _Inputs:
+    """The checked images and options; a ValueError saying what is wrong."""
     bgr, why = _read(args.image, cv2.IMREAD_COLOR)
     if bgr is None:
-        err.print(f"[red]error:[/red] cannot read image {args.image!r}: {why}")
-        return None
+        raise ValueError(f"cannot read image {args.image!r}: {why}")
     raw, why = _read(args.depth, cv2.IMREAD_UNCHANGED)
     if raw is None:
-        err.print(f"[red]error:[/red] cannot read depth image {args.depth!r}: {why}")
-        return None
+        raise ValueError(f"cannot read depth image {args.depth!r}: {why}")
     if raw.ndim != 2 or raw.shape != bgr.shape[:2]:
-        err.print(f"[red]error:[/red] --depth: expected a one-channel image of {bgr.shape[1]}x{bgr.shape[0]} px, got shape {raw.shape}")
-        return None
+        raise ValueError(f"--depth: expected a one-channel image of {bgr.shape[1]}x{bgr.shape[0]} px, got shape {raw.shape}")
     for name in ("depth_scale_m", "exposure_s"):
         if not getattr(args, name) > 0:
-            err.print(f"[red]error:[/red] --{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
-            return None
+            raise ValueError(f"--{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
     if not 0.0 <= args.depth_fraction <= 1.0:
-        err.print(f"[red]error:[/red] --depth-fraction: expected a value in [0, 1], got {args.depth_fraction!r}")
-        return None
+        raise ValueError(f"--depth-fraction: expected a value in [0, 1], got {args.depth_fraction!r}")
     return _Inputs(bgr=bgr, raw_depth=raw)
 
 
-def _read_background(args: argparse.Namespace, bgr: np.ndarray, err: Console) -> tuple[bool, np.ndarray | None]:
-    """``(ok, background RGB or None)``; ok is False after printing why ``--background-image`` is unusable."""
+def _read_background(args: argparse.Namespace, bgr: np.ndarray) -> np.ndarray | None:
+    """The ``--background-image`` as RGB (None without one); a ValueError when it is unusable."""
     if not args.background_image:
-        return True, None
+        return None
     bg_bgr, why = _read(args.background_image, cv2.IMREAD_COLOR)
     if bg_bgr is None:
-        err.print(f"[red]error:[/red] cannot read background image {args.background_image!r}: {why}")
-        return False, None
+        raise ValueError(f"cannot read background image {args.background_image!r}: {why}")
     if bg_bgr.shape != bgr.shape:
-        err.print(f"[red]error:[/red] --background-image: expected an image of {bgr.shape[1]}x{bgr.shape[0]} px, got {bg_bgr.shape[1]}x{bg_bgr.shape[0]}")
-        return False, None
-    return True, cv2.cvtColor(bg_bgr, cv2.COLOR_BGR2RGB)
+        raise ValueError(f"--background-image: expected an image of {bgr.shape[1]}x{bgr.shape[0]} px, got {bg_bgr.shape[1]}x{bg_bgr.shape[0]}")
+    return cv2.cvtColor(bg_bgr, cv2.COLOR_BGR2RGB)
 
 
 def _velocity_data(det, bv) -> dict:
@@ -183,9 +178,7 @@ def run(args: argparse.Namespace) -> int:
     """Run ``vismanip blur-velocity``; returns the exit status."""
     out = Console()
     err = Console(stderr=True, soft_wrap=True)
-    inputs = _read_inputs(args, err)
-    if inputs is None:
-        return 2
+    inputs = _read_inputs(args)
     bgr = inputs.bgr
     depth = inputs.raw_depth.astype(np.float64) * args.depth_scale_m
     depth[~np.isfinite(depth) | (depth <= 0)] = np.nan
@@ -202,9 +195,7 @@ def run(args: argparse.Namespace) -> int:
         err.print(f"[red]object not found:[/red] {det.reason}")
         return 1
     cfg = BlurConfig(depth_exposure_fraction=args.depth_fraction, theta_mode=args.theta)
-    ok, bg_rgb = _read_background(args, bgr, err)
-    if not ok:
-        return 2
+    bg_rgb = _read_background(args, bgr)
     bv = blur_velocity(rgb, depth, det.blob, cam, args.exposure_s, cfg, rng=np.random.default_rng(args.seed), background_rgb=bg_rgb)
     data.update(_velocity_data(det, bv))
     data = json.loads(json.dumps(data, default=float).replace("NaN", "null"))

@@ -21,6 +21,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ..camera.calibration import CalibrationFlags, CalibrationResult, CornerOptions, calibrate_chessboard, parse_board
+from ._text import finish_help
 
 NAME = "calibrate"
 HELP = "calibrate a camera's intrinsics from chessboard images (OpenCV)"
@@ -49,6 +50,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--fix-aspect-ratio", action="store_true",
         help="keep fx = fy (OpenCV CALIB_FIX_ASPECT_RATIO); no unit",
     )
+    finish_help(parser, __doc__)
 
 
 def _result_table(res: CalibrationResult, names: list[str]) -> Table:
@@ -79,26 +81,22 @@ def run(args: argparse.Namespace) -> int:
     try:
         board = parse_board(args.board) if isinstance(args.board, str) else tuple(args.board)
     except ValueError as exc:
-        err.print(f"[red]error:[/red] --board: {exc}")
-        return 2
+        raise ValueError(f"--board: {exc}") from None
     if not (args.square_m > 0):
-        err.print(f"[red]error:[/red] --square-m: expected a square size > 0 (m), got {args.square_m!r}")
-        return 2
+        raise ValueError(f"--square-m: expected a square size > 0 (m), got {args.square_m!r}")
     images, names = [], []
     for path in args.images:
         p = Path(path)
         img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
         if img is None:
             why = "no such file" if not p.exists() else "not an image OpenCV can read"
-            err.print(f"[red]error:[/red] cannot read image {str(p)!r}: {why}")
-            return 2
+            raise ValueError(f"cannot read image {str(p)!r}: {why}")
         images.append(img)
         names.append(p.name)
     sizes = {im.shape for im in images}
     if len(sizes) > 1:
         listing = ", ".join(f"{n}: {im.shape[1]}x{im.shape[0]}" for n, im in zip(names, images, strict=True))
-        err.print(f"[red]error:[/red] images: expected one image size, got several ({listing})")
-        return 2
+        raise ValueError(f"images: expected one image size, got several ({listing})")
     res = calibrate_chessboard(
         images, board, args.square_m,
         corners=CornerOptions(method=getattr(args, "method", "classic"),

@@ -29,6 +29,7 @@ from ._common import (
     summary_table,
     write_json,
 )
+from ._text import finish_help
 
 NAME = "catch"
 HELP = "simulated catching campaign on the embedded MuJoCo lab (the main job)"
@@ -51,6 +52,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--video-trial", type=int, default=0, metavar="I", help="which trial to record as video and plots (default 0)")
     parser.add_argument("--no-video", action="store_true", help="skip the video and plots of one episode")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    finish_help(parser, __doc__)
 
 
 def _choose_skill(skill: str | None, scenario) -> tuple[str, str | None]:

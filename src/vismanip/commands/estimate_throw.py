@@ -38,6 +38,7 @@ from ..estimation.ballistic_fit import (
 from ..estimation.ballistics import BallisticModel
 from ..estimation.observation_csv import read_observations_csv
 from ..estimation.observations import PointObservations, RayObservations
+from ._text import finish_help
 
 NAME = "estimate-throw"
 HELP = "fit drag-free and drag ballistic models to a CSV of rays or 3-D points"
@@ -58,6 +59,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         "--predict-at", default="", metavar="T1,T2,...",
         help="times at which to predict the ball's position, s, comma-separated, on the file's clock",
     )
+    finish_help(parser, __doc__)
 
 
 def add_fit_options(parser: argparse.ArgumentParser) -> None:

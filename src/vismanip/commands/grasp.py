@@ -28,14 +28,18 @@ from rich.table import Table
 from ..bench.campaign import run_recorded_trial
 from ..bench.scenario import load_scenario
 from ..runtime import ReportKey
-from ..skills import SKILLS, skill_names
+from ..skills import skill_names
 from ._common import (
     add_object_options,
+    check_campaign_args,
+    check_count,
     console,
+    make_output_folder,
     parse_options,
     scenario_with_objects,
     write_json,
 )
+from ._text import finish_help
 
 NAME = "grasp"
 HELP = "grasp an unmodelled object from a cluttered table after one click (SAM system, papers/001), with video"
@@ -65,6 +69,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default: vismanip-out/grasp-<date-time>)")
     parser.add_argument("--no-video", action="store_true", help="skip the video")
     add_object_options(parser)
+    finish_help(parser, __doc__)
 
 
 def _table(ep, skill: str) -> Table:
@@ -124,17 +129,15 @@ def _plots(out: Path, ep) -> list[Path]:
 def run(args: argparse.Namespace) -> int:
     scenario = scenario_with_objects(load_scenario(args.scenario), args)
     if scenario.task != "grasp":
-        console.print(f"[red]--scenario: {scenario.name!r} is a {scenario.task!r} scenario, not a grasp scenario[/]")
-        return 2
+        raise ValueError(f"--scenario: {scenario.name!r} is a {scenario.task!r} scenario, not a grasp scenario")
     skill, note = (args.skill, None) if args.skill else best_grasp_skill()
-    if skill not in SKILLS:
-        console.print(f"[red]unknown skill {skill!r}[/]; available: {', '.join(skill_names())}")
-        return 2
+    options = parse_options(args.set)
+    check_campaign_args(scenario, skill, 1, args.seed, 1, options)
+    check_count("--trial", args.trial, 0)
     if note:
         console.print(f"[yellow]{note}[/]")
-    out = Path(args.out or Path("vismanip-out") / time.strftime("grasp-%Y%m%d-%H%M%S"))
-    out.mkdir(parents=True, exist_ok=True)
-    ep, task = run_recorded_trial(scenario, skill, args.trial, args.seed, skill_options=parse_options(args.set))
+    out = make_output_folder(args.out or Path("vismanip-out") / time.strftime("grasp-%Y%m%d-%H%M%S"))
+    ep, task = run_recorded_trial(scenario, skill, args.trial, args.seed, skill_options=options)
     console.print(_table(ep, skill))
     write_json(out / "result.json", {"scenario": scenario.name, "skill": skill, "trial": args.trial, "seed": args.seed,
                                      "episode": ep.as_dict()})

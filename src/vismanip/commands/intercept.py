@@ -37,6 +37,7 @@ from ..bench.metrics import median_or_none
 from ..bench.scenario import load_scenario, scenario_names
 from ..runtime import ReportKey
 from ._common import campaign_with_progress, check_campaign_args, check_count, console, make_output_folder, write_json
+from ._text import finish_help
 
 NAME = "intercept"
 HELP = "intercept a thrown cup from one RGB-D frame (motion blur) vs two frames, on the CRS arm (papers/004)"
@@ -69,6 +70,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--json", metavar="PATH", default=None, help="also write results.json to PATH")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    finish_help(parser, __doc__)
 
 
 def _med(values) -> float | None:

@@ -34,6 +34,7 @@ from ..robot.kinematics import fk, jacobian
 from ..robot.models import get_robot
 from ..robot.planar import PlanarArm
 from ..servo.lqr import LQRTorqueController, bryson_weights
+from ._text import finish_help
 
 NAME = "plan-toss"
 HELP = "compare drag-free and drag-aware throw plans on random cups (no simulator)"
@@ -55,6 +56,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--track", action="store_true", help="also execute the drag-aware throws with the LQR on the numpy dynamics")
     parser.add_argument("--control-period-s", type=float, default=0.002, help="LQR control period for --track, s")
     parser.add_argument("--json", metavar="PATH", default=None, help="write per-cup results and the summary as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _stats(x: list[float]) -> dict:
@@ -88,18 +90,14 @@ def _track(spec, plan, model, cup, dt_nominal: float, cup_r: float, ball_r: floa
     }
 
 
-def _check_args(args: argparse.Namespace, err: Console) -> bool:
-    """True when the arguments are valid; otherwise prints what is wrong and returns False."""
+def _check_args(args: argparse.Namespace) -> None:
+    """A ValueError naming the option when an argument is not valid."""
     if args.trials < 1:
-        err.print(f"[red]error:[/red] --trials: expected at least 1, got {args.trials}")
-        return False
+        raise ValueError(f"--trials: expected at least 1, got {args.trials}")
     if not 0 <= args.beyond_min_m <= args.beyond_max_m:
-        err.print(f"[red]error:[/red] --beyond-min-m / --beyond-max-m: expected 0 <= min <= max (m), got {args.beyond_min_m}, {args.beyond_max_m}")
-        return False
+        raise ValueError(f"--beyond-min-m / --beyond-max-m: expected 0 <= min <= max (m), got {args.beyond_min_m}, {args.beyond_max_m}")
     if args.drag_k < 0 or args.hold_s < 0 or not args.control_period_s > 0:
-        err.print("[red]error:[/red] --drag-k and --hold-s must be >= 0 and --control-period-s > 0")
-        return False
-    return True
+        raise ValueError("--drag-k and --hold-s must be >= 0 and --control-period-s > 0")
 
 
 def _random_cups(arm: PlanarArm, args: argparse.Namespace, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -201,9 +199,7 @@ def _print_summary(out: Console, summary: dict, args: argparse.Namespace) -> Non
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip plan-toss``; returns the exit status."""
     out = Console()
-    err = Console(stderr=True, soft_wrap=True)
-    if not _check_args(args, err):
-        return 2
+    _check_args(args)
     spec = get_robot("openmanipulator-x")
     arm = PlanarArm.from_spec(spec)
     rng = np.random.default_rng(args.seed)

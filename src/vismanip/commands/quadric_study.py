@@ -33,6 +33,7 @@ from ..bench.quadric_study import (
     run_quadric_study,
 )
 from ._common import args_for_json, git_commit, write_json
+from ._text import finish_help
 
 NAME = "quadric-study"
 HELP = "quadric (ellipsoid) error against the number of views: active vs random vs circular views"
@@ -50,6 +51,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, metavar="SEED", help="random seed (integer; default 1)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the study as JSON to PATH")
     parser.add_argument("--plot", metavar="PNG", default=None, help="write the curves as a PNG to PNG")
+    finish_help(parser, __doc__)
 
 
 def _table(result: dict, family: str, max_views: int) -> Table:
@@ -91,15 +93,12 @@ def plot_quadric_views(result: dict, path: str | Path) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip quadric-study``; returns the exit status."""
     out = Console()
-    err = Console(stderr=True, soft_wrap=True)
     if args.trials < 0 or args.mesh_trials < 0 or args.max_views < 1 or not args.sigma_px >= 0:
-        err.print("[red]error:[/red] expected --trials >= 0, --mesh-trials >= 0, --max-views >= 1 and --sigma-px >= 0 px, got "
-                  f"{args.trials!r}, {args.mesh_trials!r}, {args.max_views!r}, {args.sigma_px!r}")
-        return 2
+        raise ValueError("expected --trials >= 0, --mesh-trials >= 0, --max-views >= 1 and --sigma-px >= 0 px, got "
+                         f"{args.trials!r}, {args.mesh_trials!r}, {args.max_views!r}, {args.sigma_px!r}")
     missing = [o for o in args.objects if args.mesh_trials and not (Path(args.ycb_dir) / o / "textured.obj").is_file()]
     if missing:
-        err.print(f"[red]error:[/red] --objects: no textured.obj under {args.ycb_dir} for {missing}")
-        return 2
+        raise ValueError(f"--objects: no textured.obj under {args.ycb_dir} for {missing}")
     cfg = QuadricStudyConfig(max_views=args.max_views, ellipsoid_trials=args.trials, mesh_trials=args.mesh_trials,
                              objects=tuple(args.objects), ycb_dir=args.ycb_dir, sigma_px=args.sigma_px,
                              strategies=tuple(args.strategies))

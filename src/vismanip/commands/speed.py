@@ -25,6 +25,7 @@ from ..sim.runner import run_episode
 from ..tasks.catch import CatchTask, EpisodeConfig, sample_throw
 from ..skills import make_skill
 from ._common import console, write_json
+from ._text import finish_help
 
 NAME = "speed"
 HELP = "benchmark the lab: wall and CPU time per episode, physics and render rates"
@@ -37,12 +38,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skill", default="hold", metavar="NAME", help="skill to run (default: hold, no skill computation)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the throws (default 0)")
     parser.add_argument("--json", default=None, metavar="PATH", help="write the measurements as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or not args.duration_s > 0:
-        console.print("[red]--episodes must be >= 1 and --duration-s > 0[/]")
-        return 2
+        raise ValueError("--episodes must be >= 1 and --duration-s > 0")
     scenario = load_scenario(args.scenario)
     world = build_world(scenario)
     q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start)

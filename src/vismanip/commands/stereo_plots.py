@@ -39,6 +39,7 @@ from ..runtime import ReportKey
 from ..skills.catch_stereo import StereoCatchConfig
 from ..viz.stereo_plots import plot_fitted_curves, plot_jacobian_error, plot_u_right
 from ._common import write_json
+from ._text import finish_help
 
 NAME = "stereo-plots"
 HELP = "plots of the two-camera catcher (papers/002 Figs. 5-8, 11): image u over time, Jacobian error, fitted curves"
@@ -57,6 +58,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="numbers of ball frames for the fitted-curve plots (default 8 12 16 20 24)")
     parser.add_argument("--out", default="stereo-plots", metavar="DIR", help="output folder (default stereo-plots)")
     parser.add_argument("--json", default=None, metavar="PATH", help="write the summary as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _series(history: list[dict], key: str, idx: int | None = None) -> np.ndarray:
@@ -98,11 +100,9 @@ def _fits_over_frames(ball: np.ndarray, ns: list[int], cfg: StereoCatchConfig) -
 def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if scenario.task != "stereo-catch":
-        console.print(f"[red]scenario {scenario.name!r} is not a stereo-catch scenario (task = {scenario.task!r})[/]")
-        return 2
+        raise ValueError(f"scenario {scenario.name!r} is not a stereo-catch scenario (task = {scenario.task!r})")
     if args.trial < 0:
-        console.print(f"[red]--trial must be >= 0, got {args.trial}[/]")
-        return 2
+        raise ValueError(f"--trial must be >= 0, got {args.trial}")
     opts = options_of(scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -33,6 +33,7 @@ from ..vision.sparse_stereo import (
     SparseStereoResult,
     sparse_model_rectified,
 )
+from ._text import finish_help
 
 NAME = "stereo-points"
 HELP = "sparse stereo points (Harris + KLT, epipolar check) of a rectified image pair (paper 001, III-A.1)"
@@ -68,6 +69,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--guess-disparity-px", type=_guess, default="auto", metavar="PX",
                         help="KLT's starting disparity, px, or 'auto' (default): each point's from a coarse semi-global "
                         "matching of the half-size pair (KLT alone reaches a few tens of px)")
+    finish_help(parser, __doc__)
 
 
 def points_json(res: SparseStereoResult) -> list[dict[str, float]]:
@@ -96,21 +98,15 @@ def run(args: argparse.Namespace) -> int:
         path = Path(getattr(args, name))
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE) if path.is_file() else None
         if img is None:
-            err.print(f"[red]error:[/red] cannot read {name} image {str(path)!r}: {'no such file' if not path.exists() else 'not an image OpenCV can read'}")
-            return 2
+            raise ValueError(f"cannot read {name} image {str(path)!r}: {'no such file' if not path.exists() else 'not an image OpenCV can read'}")
         imgs.append(img)
     if imgs[0].shape != imgs[1].shape:
-        err.print(f"[red]error:[/red] RIGHT: expected the size of LEFT {imgs[0].shape[::-1]}, got {imgs[1].shape[::-1]}")
-        return 2
-    try:
-        cfg = SparseStereoConfig(
-            max_points=args.max_points, quality_level=args.quality, min_distance_px=args.min_distance_px,
-            fb_max_px=args.fb_max_px, epipolar_max_px=args.epipolar_max_px, disparity_range_px=tuple(args.disparity_range),
-        )
-        res = sparse_model_rectified(imgs[0], imgs[1], args.box, None, cfg, guess_disparity_px=args.guess_disparity_px)
-    except ValueError as exc:
-        err.print(f"[red]error:[/red] {exc}")
-        return 2
+        raise ValueError(f"RIGHT: expected the size of LEFT {imgs[0].shape[::-1]}, got {imgs[1].shape[::-1]}")
+    cfg = SparseStereoConfig(  # bad options: a ValueError naming them
+        max_points=args.max_points, quality_level=args.quality, min_distance_px=args.min_distance_px,
+        fb_max_px=args.fb_max_px, epipolar_max_px=args.epipolar_max_px, disparity_range_px=tuple(args.disparity_range),
+    )
+    res = sparse_model_rectified(imgs[0], imgs[1], args.box, None, cfg, guess_disparity_px=args.guess_disparity_px)
     path = Path(args.json)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(points_json(res), indent=1))

@@ -39,6 +39,7 @@ from ..estimation.ballistic_tracker import IncrementalBallisticEstimator
 from ..estimation.crb import BallFlight, CameraPath, PixelNoise, catch_point_crb
 from ..estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
 from ._common import args_for_json
+from ._text import finish_help
 
 NAME = "throw-bound"
 HELP = "Cramér-Rao bound, Monte Carlo and timing of the monocular ball-trajectory estimation"
@@ -56,6 +57,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, metavar="SEED", help="random seed of the noise (integer)")
     parser.add_argument("--timing", action="store_true", help="time the frame-by-frame estimator (ms per update; no unit)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write the numbers as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _cases(args: argparse.Namespace) -> dict[str, tuple[MonocularThrowConfig, bool]]:
@@ -96,16 +98,13 @@ def _timing(th, sigma_px: float, sigma_r: float | None, rng: np.random.Generator
     }
 
 
-def _check_args(args: argparse.Namespace, err: Console) -> bool:
-    """True when the arguments are valid; otherwise prints what is wrong and returns False."""
+def _check_args(args: argparse.Namespace) -> None:
+    """A ValueError naming the option when an argument is not valid."""
     for name in ("sigma_px", "sigma_radius_px", "rate_hz"):
         if not getattr(args, name) > 0:
-            err.print(f"[red]error:[/red] --{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
-            return False
+            raise ValueError(f"--{name.replace('_', '-')}: expected a value > 0, got {getattr(args, name)!r}")
     if args.trials < 0:
-        err.print(f"[red]error:[/red] --trials: expected a count >= 0, got {args.trials!r}")
-        return False
-    return True
+        raise ValueError(f"--trials: expected a count >= 0, got {args.trials!r}")
 
 
 def _monte_carlo(th, radius: bool, sig_r: float | None, args: argparse.Namespace, rng: np.random.Generator) -> dict:
@@ -189,9 +188,7 @@ def _print_tables(out: Console, results: dict[str, dict], args: argparse.Namespa
 def run(args: argparse.Namespace) -> int:
     """Run ``vismanip throw-bound``; returns the exit status."""
     out = Console()
-    err = Console(stderr=True, soft_wrap=True)
-    if not _check_args(args, err):
-        return 2
+    _check_args(args)
     rng = np.random.default_rng(args.seed)
     results: dict[str, dict] = {}
     for name, (cfg, radius) in _cases(args).items():

@@ -30,6 +30,7 @@ from ..bench.scenario import load_scenario, task_kind
 from ..errors import ConfigError
 from ..runtime import ReportKey
 from ._common import console, write_json
+from ._text import finish_help
 
 NAME = "toss"
 HELP = "toss a ping-pong ball into a cup found by vision (OpenManipulator-X, report 003)"
@@ -53,6 +54,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--repeat", type=int, default=0, metavar="N", help="throw N more times at random cup positions (count)")
     parser.add_argument("--seed", type=int, default=0, metavar="S", help="random seed of the cup positions and camera noise (integer)")
     parser.add_argument("--json", metavar="PATH", default=None, help="write every throw as JSON to PATH")
+    finish_help(parser, __doc__)
 
 
 def _row(i: int, cup_xy: np.ndarray, ep) -> dict[str, Any]:
@@ -95,16 +97,11 @@ def run(args: argparse.Namespace) -> int:
     from ..skills.toss import TossSkill, TossSkillConfig
 
     if args.repeat < 0:
-        console.print(f"[red]error:[/red] --repeat: expected a count >= 0, got {args.repeat}")
-        return 2
-    try:
-        scenario = load_scenario(args.scenario)
-        if scenario.task != "toss":
-            raise ConfigError(f"--scenario: expected a scenario of task kind 'toss', got {scenario.name!r} (task {scenario.task!r})")
-        opts = options_of(scenario)
-    except ConfigError as exc:
-        console.print(f"[red]error:[/red] {exc}")
-        return 2
+        raise ValueError(f"--repeat: expected a count >= 0, got {args.repeat}")
+    scenario = load_scenario(args.scenario)  # a bad scenario or option: ConfigError, a ValueError
+    if scenario.task != "toss":
+        raise ConfigError(f"--scenario: expected a scenario of task kind 'toss', got {scenario.name!r} (task {scenario.task!r})")
+    opts = options_of(scenario)
     rng = np.random.default_rng(args.seed)
     cups = []
     if args.cup is not None:

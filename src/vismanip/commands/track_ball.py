@@ -54,6 +54,7 @@ from ..estimation.observation_csv import RAY_COLUMNS
 from ..estimation.observations import RayObservations
 from ..vision.ball_detector import BallDetection, BallDetector, BallDetectorConfig
 from . import estimate_throw
+from ._text import finish_help
 
 NAME = "track-ball"
 HELP = "detect a thrown ball in a video (calibrated camera) and estimate its throw as estimate-throw does"
@@ -92,6 +93,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--t0-s", type=float, default=0.0, metavar="T", help="time of the video's first frame, s (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar (no unit)")
+    finish_help(parser, __doc__)
 
 
 def _check_args(args: argparse.Namespace) -> None:
