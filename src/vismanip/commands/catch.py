@@ -97,7 +97,7 @@ def _record_trial(scenario, skill: str, args: argparse.Namespace, out: Path) -> 
     """Trial ``--video-trial`` of the campaign, recorded: ``episode.mp4``, ``paths.png`` (where
     the scenario has a ball) and ``servo_error.png`` (where the skill reports its tracking
     error). Returns its outcome and the files written."""
-    world = build_world(scenario)
+    world = build_world(scenario, args.seed)
     try:
         tr, ep = run_trial(scenario, skill, args.video_trial, args.seed, world, record=True)
     finally:

@@ -196,7 +196,7 @@ def _record_episode(scenario, args: argparse.Namespace, out: Path, written: list
     from ..viz.intercept_plots import interception_overlay
     from ..viz.video import side_by_side_video
 
-    world = build_world(scenario)
+    world = build_world(scenario, args.seed)
     # the campaign's own trial (the same throw and randomness), recorded
     tr, ep = run_trial(scenario, SKILLS[0], args.video_trial, args.seed, world, record=True, observer_rate_hz=OBSERVER_RATE_HZ)
     rec = ep.recording

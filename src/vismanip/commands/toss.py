@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         cups.append(np.array(args.cup, dtype=float))
     while len(cups) < 1 + args.repeat:
         cups.append(sample_cup_xy(scenario, rng, opts))
-    world = build_world(scenario)
+    world = build_world(scenario, args.seed)
     q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start, dtype=float)
     rows = []
     table = Table(title=f"vismanip toss: {scenario.name}")
