@@ -101,3 +101,15 @@ def test_a_campaign_records_its_calibration(tmp_path, monkeypatch):
 def test_the_scenario_names_a_bad_mode():
     with pytest.raises(ConfigError, match="calibration: expected 'exact' or 'procedure', got 'guess'"):
         dataclasses.replace(load_scenario("standard"), calibration="guess")
+
+
+def test_bench_takes_the_calibration_mode_from_the_command_line(tmp_path, monkeypatch):
+    import json
+
+    from vismanip.cli import main
+
+    monkeypatch.setenv("VISMANIP_CACHE", str(tmp_path))
+    out = tmp_path / "r.json"
+    assert main(["bench", "standard", "--skill", "hold", "--trials", "1", "--workers", "1", "--quiet",
+                 "--calibration", "procedure", "--json", str(out)]) == 0
+    assert json.loads(out.read_text())["calibration"]["mode"] == "procedure"

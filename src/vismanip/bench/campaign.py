@@ -33,7 +33,7 @@ from ..sim.calibration import (
 from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
-from ..skills import make_skill
+from ..skills import check_skill_fits, make_skill
 from ..tasks import get_task_kind, register_task_kind, registered_task_kinds
 from .metrics import median_or_none, wilson_interval
 from .scenario import Scenario, load_scenario, task_kind
@@ -358,6 +358,7 @@ def run_campaign(
         scenario = load_scenario(scenario)
     skill_name = skill_name or scenario.default_skill
     make_skill(skill_name, **(skill_options or {}))  # fail early on an unknown name or option
+    check_skill_fits(skill_name, scenario.task)
     if trials < 1:
         raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
     if workers < 1:

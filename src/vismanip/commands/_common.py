@@ -253,6 +253,23 @@ def add_object_options(parser) -> None:
                         help="the mass of the i-th --object, kg (default: its hull volume x 400 kg/m^3)")
 
 
+def add_calibration_option(parser) -> None:
+    """``--calibration exact|procedure``: override the scenario's calibration mode."""
+    parser.add_argument(
+        "--calibration", choices=("exact", "procedure"), default=None,
+        help="what skills are told of cameras and drag: exact (the truth) or procedure (what the lab's "
+        "calibration procedure measures, once per campaign seed, cached); default: the scenario's",
+    )
+
+
+def with_calibration(scenario, args):
+    """``scenario`` with ``--calibration`` applied (unchanged without it)."""
+    import dataclasses
+
+    mode = getattr(args, "calibration", None)
+    return scenario if mode is None else dataclasses.replace(scenario, calibration=mode)
+
+
 def scenario_with_objects(scenario, args):
     """``scenario`` with the ``--object`` meshes added to a grasp scenario's library as the targets."""
     paths = list(getattr(args, "object", []) or [])

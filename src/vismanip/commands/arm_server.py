@@ -28,7 +28,12 @@ import sys
 from pathlib import Path
 
 from ..bench.scenario import load_scenario, scenario_names
-from ._common import add_object_options, scenario_with_objects
+from ._common import (
+    add_calibration_option,
+    add_object_options,
+    scenario_with_objects,
+    with_calibration,
+)
 from ._text import finish_help
 
 NAME = "arm-server"
@@ -54,6 +59,7 @@ def register(parser: argparse.ArgumentParser) -> None:
                         help="staleness limit: a command answering a state older than this is not applied, the arm "
                         "holds (default 0.02 s)")
     parser.add_argument("--once", action="store_true", help="exit when the first client leaves")
+    add_calibration_option(parser)
     add_object_options(parser)
     finish_help(parser, __doc__)
 
@@ -80,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
 
     if not args.max_age_s > 0.0:
         raise ValueError(f"--max-age-s: expected > 0 s, got {args.max_age_s!r}")
-    scenario = scenario_with_objects(load_scenario(args.scenario), args)
+    scenario = with_calibration(scenario_with_objects(load_scenario(args.scenario), args), args)
     key, drawn = _key(args)
     server = ArmServer(scenario, key, host=args.host, control_port=args.control_port, udp_port=args.udp_port,
                        sign=args.sign, realtime=args.realtime, max_age_s=args.max_age_s)

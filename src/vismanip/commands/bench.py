@@ -20,6 +20,7 @@ import os
 from ..bench.scenario import load_scenario, scenario_names
 from ..skills import SKILLS, skill_names
 from ._common import (
+    add_calibration_option,
     add_object_options,
     campaign_with_progress,
     check_campaign_args,
@@ -28,6 +29,7 @@ from ._common import (
     provenance,
     scenario_with_objects,
     summary_table,
+    with_calibration,
     write_json,
 )
 from ._text import finish_help
@@ -59,6 +61,7 @@ def register(parser: argparse.ArgumentParser) -> None:
         "values are JSON (numbers, true/false) or strings",
     )
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_calibration_option(parser)
     parser.add_argument(
         "--link", choices=("none", "udp"), default="none",
         help="udp: run the skill in this process and the arm in a `vismanip arm-server` process, joined by the UDP "
@@ -84,11 +87,12 @@ def _link_options(args: argparse.Namespace):
                ("--object", p, *(("--texture", args.texture[i]) if i < len(args.texture) else ()),
                 *(("--mass", repr(args.mass[i])) if i < len(args.mass) else ()))]
     return LinkOptions(sign=args.sign, realtime=args.realtime, max_age_s=args.max_age_s,
-                       scenario_args=(args.scenario, *objects))
+                       scenario_args=(args.scenario, *objects,
+                                      *(("--calibration", args.calibration) if args.calibration else ())))
 
 
 def run(args: argparse.Namespace) -> int:
-    scenario = scenario_with_objects(load_scenario(args.scenario), args)
+    scenario = with_calibration(scenario_with_objects(load_scenario(args.scenario), args), args)
     skill = args.skill or scenario.default_skill
     options = parse_options(args.set)
     check_campaign_args(scenario, skill, args.trials, args.seed, args.workers, options)
