@@ -26,14 +26,19 @@ def _errors(cal: dict) -> str:
     return "; ".join(parts) or "-"
 
 
+def _mm(summary: dict) -> str:
+    e = summary.get("error_m_median")
+    return "-" if e is None else f"{1e3 * e:.1f} mm"
+
+
 def main() -> None:
-    print("| system (seed) | command | exact | procedure | trials whose outcome changed | what the procedure measured (error against the truth) | file |")
+    print("| system (seed) | command | exact: successes, median error | procedure: successes, median error | trials whose outcome changed | what the procedure measured (error against the truth) | file |")
     print("|---|---|---|---|---|---|---|")
     for f in sorted(RESULTS.glob("issue16_calibration_*.json")):
         d = json.loads(f.read_text())
         ex, pr = d["exact"], d["procedure"]
         print(f"| `{d['skill']}` on `{d['scenario']}` ({d['trials']} trials, seed {d['seed']}) | `{d['command']}` | "
-              f"{ex['successes']}/{ex['trials']} | {pr['successes']}/{pr['trials']} | "
+              f"{ex['successes']}/{ex['trials']}, {_mm(ex)} | {pr['successes']}/{pr['trials']}, {_mm(pr)} | "
               f"{', '.join(map(str, d['trials_whose_success_changed'])) or 'none'} | {_errors(d['calibration'])} | `{f.name}` |")
 
 

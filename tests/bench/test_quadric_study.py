@@ -70,4 +70,5 @@ def test_tiny_mesh_study_and_command(tmp_path):
     # a soup can (r = 33.7 mm, h = 101 mm): the reference semi-axes near its half-extents
     np.testing.assert_allclose(ref["ratio_to_obb"][:2], 1.1, atol=0.15)
     assert data["mesh"]["circle"]["summary"]["n_views"] == [1, 2]
-    assert cmd.run(parser.parse_args(["--max-views", "0"])) == 2
+    with pytest.raises(ValueError, match="--max-views >= 1"):  # the cli prints it as "vismanip quadric-study: error: ..."
+        cmd.run(parser.parse_args(["--max-views", "0"]))

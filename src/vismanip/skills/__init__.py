@@ -90,7 +90,8 @@ def skills_for_task(task: str) -> list[str]:
 
 def check_skill_fits(name: str, task: str) -> None:
     """A ValueError when the skill ``name`` does not run on a scenario of task kind ``task``,
-    naming the kinds it runs on and the skills that fit.
+    naming the kinds it runs on and the skills that fit. A task kind that no skill declares (a
+    user's kind registered at run time) is not checked.
 
     >>> check_skill_fits("toss", "catch")
     Traceback (most recent call last):
@@ -99,6 +100,9 @@ def check_skill_fits(name: str, task: str) -> None:
     """
     kinds = skill_task_kinds(name)
     if kinds is None or task in kinds:
+        return
+    declared = {k for n in skill_names() for k in (skill_task_kinds(n) or ())}
+    if task not in declared:  # a kind no skill knows of (a user's, registered at run time): no claim either way
         return
     raise ValueError(f"skill {name!r} runs on {' or '.join(kinds)} scenarios, not on a {task} scenario; "
                      f"skills for {task} scenarios: {', '.join(skills_for_task(task)) or '(none)'}")
