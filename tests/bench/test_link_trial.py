@@ -103,3 +103,16 @@ def test_lock_step_ends_the_episode_when_the_skill_stops_answering():
     t0 = time.monotonic()
     cmd = linked.step(ArmState(0.0, np.zeros(7), np.zeros(7)), [])
     assert time.monotonic() - t0 < 0.9 and linked.finished and linked.link_stats()["link_lost"]
+
+
+def test_a_dead_arm_server_is_a_clear_error():
+    from vismanip.bench.link_trial import ArmServerProcess, run_linked_trial
+
+    server = ArmServerProcess(LinkOptions(scenario_args=("standard",)))
+    try:
+        server.proc.kill()
+        server.proc.wait()
+        with pytest.raises(RuntimeError, match="arm-server closed the lab channel during trial 0"):
+            run_linked_trial(server, "hold", 0, 0)
+    finally:
+        server.close()

@@ -162,6 +162,16 @@ class LabChannelUser:
 def run_linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed: int,
                      skill_options: dict[str, Any] | None = None) -> TrialResult:
     """Trial ``index`` of a campaign with ``seed``, the skill here and the arm in ``server``."""
+    try:
+        return _linked_trial(server, skill_name, index, seed, skill_options)
+    except (EOFError, ConnectionError) as exc:
+        code = server.proc.poll()
+        raise RuntimeError(f"vismanip arm-server closed the lab channel during trial {index}"
+                           f"{'' if code is None else f' (exit status {code})'}: see its messages above") from exc
+
+
+def _linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed: int,
+                  skill_options: dict[str, Any] | None) -> TrialResult:
     conn, link = server.conn, server.link
     counted_from = link.counters.as_dict()
     skill = make_skill(skill_name, **(skill_options or {}))
