@@ -351,9 +351,14 @@ class BallisticEstimate:
         )
 
 
-def _theta_columns(fit_drag: bool, fit_gravity: bool) -> list[int]:
-    """The columns of the flight's sensitivities (p0 0-2, v0 3-5, k 6, g 7-9) that are fitted."""
-    return list(range(6)) + ([6] if fit_drag else []) + ([7, 8, 9] if fit_gravity else [])
+def _theta_columns(fit_drag: bool, fit_gravity: bool) -> slice | list[int]:
+    """The columns of the flight's sensitivities (p0 0-2, v0 3-5, k 6, g 7-9) that are fitted.
+
+    A slice where the columns are contiguous (no gravity fit): the same strided view, and so the
+    same floating-point results to the last bit, as before the gravity fit existed."""
+    if not fit_gravity:
+        return slice(0, 6 + int(fit_drag))
+    return list(range(6)) + ([6] if fit_drag else []) + [7, 8, 9]
 
 
 # ---------------------------------------------------------------------------------- problems
@@ -370,7 +375,7 @@ class _Problem:
         self.fit_drag = fit_drag
         self.fit_gravity = fit_gravity
         self.cols = _theta_columns(fit_drag, fit_gravity)
-        self.n_params = len(self.cols)
+        self.n_params = 6 + int(fit_drag) + 3 * int(fit_gravity)
         self.step_s = step_s
         self._key: bytes | None = None
         self._r: np.ndarray | None = None
