@@ -12,6 +12,7 @@ are rounded to the physics step. The frame arrives at ``t_k + latency_s``; with 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import mujoco
@@ -132,6 +133,7 @@ class SimCamera:
 
     def reset(self, rng: np.random.Generator) -> None:
         self.rng = rng
+        self.burst_left = 0  # frames still to lose in the current burst (fault knob)
         self.k = 0
         self.pending: list[_Pending] = []
         self.frames_rendered = 0
@@ -147,16 +149,26 @@ class SimCamera:
         while True:
             index = self.k
             self.k += 1
+            if self.burst_left > 0:
+                self.burst_left -= 1
+                self.frames_dropped += 1
+                continue
             if c.drop_probability > 0 and self.rng.random() < c.drop_probability:
                 self.frames_dropped += 1
+                if c.drop_burst_frames > 1.0:  # a burst of geometric length with this mean
+                    self.burst_left = int(self.rng.geometric(1.0 / c.drop_burst_frames)) - 1
                 continue
             break
         t_frame, steps, depth_step = capture_schedule(c, self.dt, index)
         self.pending.append(_Pending(index=index, t_capture=t_frame, render_steps=steps, depth_step=depth_step))
 
     def on_step(self, step: int, data, renderer) -> list[Frame]:
-        """Called after physics step ``step`` (time ``step * dt``); returns completed frames."""
+        """Called after physics step ``step`` (time ``step * dt``); returns completed frames
+        (with the fault knobs: late, repeated, or none once the camera has stopped)."""
         out: list[Frame] = []
+        c = self.cfg
+        if c.stop_after_s is not None and step * self.dt > c.stop_after_s:
+            return out  # the camera has died: nothing more is rendered or delivered
         for p in list(self.pending):
             hits = [s for s in p.render_steps if s == step]
             if not hits:
@@ -172,8 +184,18 @@ class SimCamera:
                 p.T_world_cam = self._pose_now(data)
             if p.n >= len(p.render_steps):
                 self.pending.remove(p)
-                out.append(self._finish(p, data))
+                out.extend(self._faults(self._finish(p, data)))
                 self._schedule_next()
+        return out
+
+    def _faults(self, frame: Frame) -> list[Frame]:
+        """The delivery faults of the camera's configuration applied to one finished frame."""
+        c = self.cfg
+        if c.latency_jitter_s > 0:
+            frame = dataclasses.replace(frame, t_arrival_s=frame.t_arrival_s + self.rng.uniform(0.0, c.latency_jitter_s))
+        out = [frame]
+        if c.duplicate_probability > 0 and self.rng.random() < c.duplicate_probability:
+            out.append(dataclasses.replace(frame, t_arrival_s=frame.t_arrival_s + 1.0 / c.rate_hz))
         return out
 
     def _render(self, data, renderer, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:

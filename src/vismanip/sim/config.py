@@ -169,6 +169,14 @@ class CameraConfig:
     exposure_subframes : renders averaged over the exposure (motion blur).
     noise_sigma : Gaussian pixel noise, grey levels (0-255).
     drop_probability : probability that a frame is lost.
+    drop_burst_frames : (fault) mean length of a burst of lost frames, frames: each loss starts
+        a burst whose length is geometric with this mean (1 = independent losses).
+    latency_jitter_s : (fault) extra delivery delay drawn uniformly in [0, this] per frame, s
+        (frames may then arrive out of capture order, as on a loaded USB bus).
+    duplicate_probability : (fault) probability that a frame is delivered a second time one
+        frame period later (a stale repeat from a driver's ring buffer).
+    stop_after_s : (fault) the camera delivers nothing captured after this time, s (a camera
+        that dies; None: never).
     depth : render a depth image too (metres along the optical axis).
     depth_range_m : valid depth (min, max), m; NaN outside.
     depth_noise_coeff : depth noise sigma = coeff * z^2 (Kinect: about 1.6e-3 1/m).
@@ -197,6 +205,10 @@ class CameraConfig:
     exposure_subframes: int = 1
     noise_sigma: float = 2.0
     drop_probability: float = 0.0
+    drop_burst_frames: float = 1.0
+    latency_jitter_s: float = 0.0
+    duplicate_probability: float = 0.0
+    stop_after_s: float | None = None
     depth: bool = False
     depth_range_m: tuple[float, float] = (0.05, 20.0)
     depth_noise_coeff: float = 0.0
@@ -232,6 +244,11 @@ class CameraConfig:
             raise ConfigError(f"{w}.exposure_subframes: expected an integer in [1, 64], got {self.exposure_subframes!r}")
         check_nonnegative(f"{w}.noise_sigma", self.noise_sigma)
         check_range(f"{w}.drop_probability", self.drop_probability, 0.0, 1.0)
+        check_range(f"{w}.drop_burst_frames", self.drop_burst_frames, 1.0, 1000.0)
+        check_range(f"{w}.latency_jitter_s", self.latency_jitter_s, 0.0, 1.0)
+        check_range(f"{w}.duplicate_probability", self.duplicate_probability, 0.0, 1.0)
+        if self.stop_after_s is not None:
+            check_nonnegative(f"{w}.stop_after_s", self.stop_after_s)
         check_interval(f"{w}.depth_range_m", self.depth_range_m, 0.0)
         check_nonnegative(f"{w}.depth_noise_coeff", self.depth_noise_coeff)
         check_vector(f"{w}.position_m", self.position_m, 3)

@@ -147,6 +147,8 @@ class _MonoState:
     compute_per_frame_ms: list[float] = field(default_factory=list)
     period_compute: float = 0.0
     period_open: bool = False
+    t_last_frame_s: float = -np.inf  # capture time of the newest frame used
+    frames_late: int = 0  # frames that came after a newer one (or twice): not used
 
     @classmethod
     def at_rest(cls, n: int) -> _MonoState:
@@ -262,7 +264,13 @@ class MonocularCatcher:
         st.qd_meas_prev = now.qd.copy()
         if not st.started:
             self._start(now)
-        for f in frames:
+        for f in sorted(frames, key=lambda f: f.t_capture_s):
+            if f.t_capture_s <= st.t_last_frame_s:
+                # a frame overtaken by a newer one (latency jitter) or delivered twice: its
+                # information is already superseded, and the detector's window runs forward
+                st.frames_late += 1
+                continue
+            st.t_last_frame_s = f.t_capture_s
             self._on_frame(f)
         t = now.t_s
         committed = st.plan is not None and t > st.plan.t_catch_s - self.config.commit_before_s
@@ -377,6 +385,7 @@ class MonocularCatcher:
         out: dict[str, Any] = {
             "detections": st.detections,
             "misses": st.misses,
+            "frames_late_or_repeated": st.frames_late,
             "frame_compute_ms_median": float(np.median(st.frame_times_ms)) if st.frame_times_ms else None,
             # all the skill's compute (CPU time) between one frame's arrival and the next
             # (detection, estimation update, the control cycles, re-planning), per frame
