@@ -69,7 +69,8 @@ def test_a_camera_that_stops_delivers_nothing_after():
     {"duplicate_probability": 0.3},
     {"stop_after_s": 0.4},
 ])
-@pytest.mark.parametrize("scenario, skill", [("standard", "catch-mono"), ("kinect-intercept", "intercept-blur")])
+@pytest.mark.parametrize("scenario, skill", [("standard", "catch-mono"), ("kinect-intercept", "intercept-blur"),
+                                             ("stereo-standard", "catch-stereo"), ("toss", "toss")])
 def test_skills_meet_each_fault_with_a_reasoned_outcome(scenario, skill, knobs):
     tr, _ = run_trial(_with_faults(scenario, **knobs), skill, index=1, seed=7)
     assert isinstance(tr.reason, str) and tr.reason  # an outcome with its reason; no exception
