@@ -138,3 +138,26 @@ def test_lab_episode_reaches_the_barrier_and_lifts():
     assert err[0] > 0.1 and err[-1] < 0.005  # from ~16 cm to the 4 mm tolerance
     assert r["t_barrier_s"] is not None
     assert ep.metrics["lift_max_m"] > 0.05
+
+
+def test_stereo_pairs_run_forward_in_time():
+    """A pair that arrives after a newer one (latency jitter) or the same capture again (a
+    repeated frame) is not used: KLT tracks forward."""
+    from vismanip.camera.pinhole import PinholeCamera
+    from vismanip.runtime import Frame
+    from vismanip.skills.grasp.stereo import GraspStereo
+
+    skill = GraspStereo()
+    skill.left, skill.right = "L", "R"
+    skill._frames = {"L": {}, "R": {}}
+    skill._t_last_pair_s, skill.pairs_late = -np.inf, 0
+    cam = PinholeCamera.from_fovy(8, 8, 60.0)
+
+    def f(name, i):
+        return Frame(name, i, 0.1 * i, 0.1 * i + 0.02, None, None, cam)
+
+    got = skill._pairs([f("L", 2), f("R", 2), f("L", 1), f("R", 1)])  # pair 1 arrived after pair 2
+    assert [p[0].index for p in got] == [1, 2]  # within one batch: sorted by capture time
+    assert [p[0].index for p in skill._pairs([f("L", 4), f("R", 4)])] == [4]
+    assert skill._pairs([f("L", 3), f("R", 3)]) == [] and skill.pairs_late == 1  # overtaken by pair 4
+    assert skill._pairs([f("L", 4), f("R", 4)]) == [] and skill.pairs_late == 2  # pair 4 again

@@ -490,6 +490,8 @@ class GraspStereo:
         self.servo: TranslationalServo | None = None
         self.forward: ForwardUntilBeam | None = None
         self._frames: dict[str, dict[int, Frame]] = {self.left: {}, self.right: {}}
+        self._t_last_pair_s = -np.inf  # capture time of the newest pair used
+        self.pairs_late = 0  # pairs overtaken by a newer one (latency jitter) or repeated: not used
         self._q_hist: deque[tuple[float, np.ndarray]] = deque(maxlen=1000)
         self._t_stage = 0.0
         self._good = 0
@@ -522,7 +524,16 @@ class GraspStereo:
         for d in self._frames.values():  # forget unmatched frames older than a second
             for k in [k for k, f in d.items() if frames and f.t_capture_s < frames[-1].t_capture_s - 1.0]:
                 d.pop(k)
-        return out
+        # KLT tracks forward in time: a pair older than one already used (it arrived late) or the
+        # same capture again (a repeated frame) would move the points backwards
+        fresh = []
+        for pair in sorted(out, key=lambda p: p[0].t_capture_s):
+            if pair[0].t_capture_s <= self._t_last_pair_s:
+                self.pairs_late += 1
+                continue
+            self._t_last_pair_s = pair[0].t_capture_s
+            fresh.append(pair)
+        return fresh
 
     def _q_at(self, t: float) -> np.ndarray:
         """Joint positions at time ``t`` (s), linearly interpolated in the recent history."""
@@ -874,7 +885,7 @@ class GraspStereo:
         return bool(self.failure)
 
     def report(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"stage": self.stage, **self.rep}
+        out: dict[str, Any] = {"stage": self.stage, **self.rep, "pairs_late_or_repeated": self.pairs_late}
         if self.motion is not None:
             out["phases"] = [[n, round(t, 3)] for n, t in self.motion.log]
         if self.rep["models"]:
