@@ -10,7 +10,7 @@ from contextlib import redirect_stdout
 import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
-GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py"]
+GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py", "tools/drop_campaign.py"]
 
 
 def _table(tool: str) -> str:
@@ -19,7 +19,7 @@ def _table(tool: str) -> str:
     spec.loader.exec_module(mod)
     buf = io.StringIO()
     with redirect_stdout(buf):
-        mod.main()
+        (getattr(mod, "table", None) or mod.main)()  # a tool that also runs campaigns has table()
     return buf.getvalue().strip()
 
 
