@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 from .errors import ConfigError
 
 __all__ = [
+    "cache_dir",
     "from_dict",
     "load_toml",
     "check_positive",
@@ -30,6 +31,15 @@ __all__ = [
 ]
 
 T = TypeVar("T")
+
+
+def cache_dir(kind: str) -> Path:
+    """Where vismanip caches computed data of one ``kind`` (convex parts, calibrations): under
+    ``$VISMANIP_CACHE``, else ``~/.cache/vismanip``."""
+    import os
+
+    root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
+    return Path(root) / kind
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

@@ -35,7 +35,7 @@ from typing import Any
 
 from ..link import ArmLink, CommandMessage, LinkCodec, LinkEndpoint
 from ..runtime import ArmState, Frame, JointCommand, SkillContext
-from ..skills import SKILLS
+from ..skills import skill_class
 from .campaign import build_world, run_trial
 from .scenario import Scenario
 
@@ -61,7 +61,7 @@ class LinkedSkill:
     def __init__(self, conn: Connection, arm: ArmLink, skill_name: str, realtime: bool = False,
                  lockstep_timeout_s: float = 60.0) -> None:
         self.conn, self.arm, self.name = conn, arm, skill_name
-        self.uses_cameras = getattr(_skill_class(skill_name), "uses_cameras", True)
+        self.uses_cameras = getattr(skill_class(skill_name), "uses_cameras", True)
         self.realtime = realtime
         self.lockstep_timeout_s = lockstep_timeout_s
         self.finished = False
@@ -175,17 +175,6 @@ def counter_delta(before: dict[str, Any], after: dict[str, Any]) -> dict[str, An
     dropped = {k: v for k, v in dropped.items() if v}
     return {**{k: after[k] - before[k] for k in ("sent", "received", "accepted")},
             "dropped_total": sum(dropped.values()), "dropped": dropped}
-
-
-def _skill_class(name: str):
-    from ..skills import make_skill
-
-    if name not in SKILLS:
-        make_skill(name)  # raises the registry's error, which lists the skills
-    import importlib
-
-    module, cls, _ = SKILLS[name]
-    return getattr(importlib.import_module(f"vismanip.skills.{module}"), cls)
 
 
 class ArmServer:

@@ -23,6 +23,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..config import cache_dir
 from ..robot.models import get_robot
 from ..sim.calibration import (
     CALIBRATION_VERSION,
@@ -51,9 +52,8 @@ def trial_rng(seed: int, index: int) -> np.random.Generator:
 
 
 def _calibration_cache(scenario: Scenario, seed: int) -> Path:
-    root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
     key = hashlib.sha1(repr((dataclasses.replace(scenario, name="", description=""), int(seed), CALIBRATION_VERSION)).encode())
-    return Path(root) / "calibration" / f"{key.hexdigest()[:20]}.pkl"
+    return cache_dir("calibration") / f"{key.hexdigest()[:20]}.pkl"
 
 
 def lab_calibration(scenario: Scenario, seed: int) -> LabCalibration | None:

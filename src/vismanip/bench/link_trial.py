@@ -23,7 +23,7 @@ import numpy as np
 
 from ..link import DEFAULT_MAX_AGE_S, LinkCodec, LinkEndpoint, SkillLink, StateMessage
 from ..runtime import Frame, JointCommand
-from ..skills import make_skill
+from ..skills import make_skill, skill_class
 from .arm_server import USER_VIA_LAB_CHANNEL, counter_delta
 from .campaign import TrialResult
 
@@ -198,8 +198,7 @@ def _linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed: i
 def run_linked_campaign_trials(options: LinkOptions, skill_name: str, trials: int, seed: int,
                                skill_options: dict[str, Any] | None = None, progress=None) -> list[TrialResult]:
     """Trials 0 .. ``trials - 1`` of a campaign with ``seed`` against one spawned arm-server."""
-    skill_class = type(make_skill(skill_name, **(skill_options or {})))
-    if getattr(skill_class, "uses_truth", False):
+    if getattr(skill_class(skill_name), "uses_truth", False):
         raise ValueError(f"skill {skill_name!r} reads the ground truth (an oracle): it cannot run across the link")
     results = []
     with ArmServerProcess(options) as server:

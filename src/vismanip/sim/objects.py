@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..config import cache_dir
 from ..errors import ConfigError
 
 __all__ = [
@@ -214,14 +215,9 @@ def ycb_object(name: str) -> ObjectModel:
     )
 
 
-def _cache_dir() -> Path:
-    root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
-    return Path(root) / "convex"
-
-
 def _convex_parts(vertices: np.ndarray, faces: np.ndarray, key: str, threshold: float) -> tuple[np.ndarray, ...]:
     """Convex pieces of a mesh by CoACD, cached under ``VISMANIP_CACHE`` (or ~/.cache/vismanip)."""
-    cache = _cache_dir() / f"{key}_{threshold:g}.npz"
+    cache = cache_dir("convex") / f"{key}_{threshold:g}.npz"
     if cache.exists():
         with np.load(cache) as z:
             return tuple(z[k] for k in sorted(z.files, key=lambda s: int(s[1:])))

@@ -12,7 +12,7 @@ import importlib
 from typing import Any
 
 __all__ = ["SKILLS", "make_skill", "skill_names", "best_catching_skill", "skill_task_kinds", "skills_for_task",
-           "check_skill_fits"]
+           "check_skill_fits", "skill_class"]
 
 SKILLS: dict[str, tuple[str, str, str]] = {
     # name: (module, class, one-line description)
@@ -63,10 +63,12 @@ def skill_names() -> list[str]:
 
 def make_skill(name: str, **kwargs: Any):
     """A new instance of the skill called ``name``."""
-    return _skill_class(name)(**kwargs)
+    return skill_class(name)(**kwargs)
 
 
-def _skill_class(name: str) -> type:
+def skill_class(name: str) -> type:
+    """The class of the skill called ``name`` (its ``uses_truth``, ``uses_cameras``,
+    ``task_kinds``), without making one."""
     if name not in SKILLS or not _available(SKILLS[name][0]):
         raise ValueError(f"unknown skill {name!r}; available: {', '.join(skill_names())}")
     module, cls, _ = SKILLS[name]
@@ -75,7 +77,7 @@ def _skill_class(name: str) -> type:
 
 def skill_task_kinds(name: str) -> tuple[str, ...] | None:
     """The task kinds the skill ``name`` runs on (its class's ``task_kinds``); None: any kind."""
-    kinds = getattr(_skill_class(name), "task_kinds", None)
+    kinds = getattr(skill_class(name), "task_kinds", None)
     return None if kinds is None else tuple(kinds)
 
 
