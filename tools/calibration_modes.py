@@ -16,11 +16,11 @@ import argparse
 import dataclasses
 import json
 import statistics
-import subprocess
 from pathlib import Path
 
 from vismanip.bench.campaign import run_campaign
 from vismanip.bench.scenario import load_scenario
+from vismanip.commands._common import git_commit
 
 
 def _summary(res) -> dict:
@@ -45,7 +45,7 @@ def main() -> int:
                                workers=args.workers) for mode in ("exact", "procedure")}
     ex, pr = (_summary(runs[m]) for m in ("exact", "procedure"))
     changed = [a["index"] for a, b in zip(ex["per_trial"], pr["per_trial"], strict=True) if a["success"] != b["success"]]
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+    commit = git_commit(short=False)  # the tree the package runs from
     cal = runs["procedure"].as_dict()["calibration"]
     out = {"command": f"python tools/calibration_modes.py --scenario {args.scenario} --skill {skill} --trials {args.trials} "
                       f"--seed {args.seed} --workers {args.workers}",

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import subprocess
 from pathlib import Path
 
 RESULTS = Path(__file__).parents[1] / "docs" / "results"
@@ -30,6 +29,7 @@ def _summary(res) -> dict:
 def run(args) -> int:
     from vismanip.bench.campaign import run_campaign
     from vismanip.bench.scenario import load_scenario
+    from vismanip.commands._common import git_commit
 
     base = load_scenario(args.scenario)
     skill = args.skill or base.default_skill
@@ -38,7 +38,7 @@ def run(args) -> int:
                                                      for c in base.cameras))
     clean = _summary(run_campaign(base, skill, trials=args.trials, seed=args.seed, workers=args.workers))
     drops = _summary(run_campaign(faulty, skill, trials=args.trials, seed=args.seed, workers=args.workers))
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+    commit = git_commit(short=False)  # the tree the package runs from
     ratio = drops["successes"] / clean["successes"] if clean["successes"] else None
     out = {"command": f"python tools/drop_campaign.py --scenario {args.scenario} --skill {skill} --drop {args.drop} "
                       f"--burst {args.burst} --trials {args.trials} --seed {args.seed} --workers {args.workers}",

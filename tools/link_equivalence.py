@@ -14,12 +14,12 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import subprocess
 from pathlib import Path
 
 from vismanip.bench.campaign import run_campaign
 from vismanip.bench.link_trial import LinkOptions
 from vismanip.bench.scenario import load_scenario
+from vismanip.commands._common import git_commit
 
 FIELDS = ("success", "outcome", "reason", "error_m", "sim_s", "clipped_commands")
 
@@ -46,7 +46,7 @@ def main() -> int:
                      "wall_s_local": a.wall_s, "wall_s_linked": b.wall_s, "extra_wall_s": b.wall_s - a.wall_s,
                      "link": b.link})
     extra = [r["extra_wall_s"] for r in rows]
-    commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+    commit = git_commit(short=False)  # the tree the package runs from
     out = {
         "command": f"python tools/link_equivalence.py --scenario {args.scenario} --skill {skill} --trials {args.trials} "
         f"--seed {args.seed}{' --sign' if args.sign else ''}",

@@ -151,9 +151,9 @@ def main(argv: list[str] | None = None) -> int:
         code, row = _one(vismanip, Path(args.out) / f"seed{seed}" if args.seeds else Path(args.out), seed)
         rc, rows = max(rc, code), rows + [row]
     if args.json:
-        import subprocess
+        from vismanip.commands._common import git_commit
 
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=False).stdout.strip()
+        commit = git_commit(short=False)
         cmd = "MUJOCO_GL=egl python tools/track_ball_demo.py " + " ".join(argv if argv is not None else sys.argv[1:])
         Path(args.json).write_text(json.dumps({"command": cmd, "commit": commit, "throws": rows}, indent=1))
     return rc

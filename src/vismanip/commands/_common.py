@@ -57,12 +57,14 @@ def write_json(path: str | Path, data: Any) -> Path:
     return path
 
 
-def git_commit() -> str:
-    """The short commit hash of the source tree this package runs from ("unknown" outside git)."""
+def git_commit(short: bool = True) -> str:
+    """The commit hash (``short``: abbreviated) of the source tree this package runs from
+    ("unknown" outside git)."""
     import subprocess
 
     try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
+        return subprocess.run(["git", "rev-parse", *(["--short"] if short else []), "HEAD"], capture_output=True,
+                              text=True, check=True,
                               cwd=Path(__file__).parent).stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
