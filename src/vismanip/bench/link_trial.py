@@ -215,7 +215,7 @@ def _control_loop(skill, link: SkillLink, channel: _LabChannel) -> None:
     A state re-sent for a period already answered (a lost datagram) gets the same command again."""
     answered: tuple[int, JointCommand, bool] | None = None
     while not channel.ended:
-        ready = wait([channel.conn, link.endpoint.sock], timeout=1.0)
+        ready = wait([channel.conn, link.endpoint], timeout=1.0)
         if channel.conn in ready:
             channel.take(channel.conn.recv())
             continue
@@ -230,11 +230,9 @@ def _control_loop(skill, link: SkillLink, channel: _LabChannel) -> None:
             break
         cmd = skill.step(state.state, frames)
         if not isinstance(cmd, JointCommand):
-            raise TypeError(f"skill {skill_name_of(skill)!r} returned {type(cmd).__name__}, expected JointCommand")
+            raise TypeError(f"skill {getattr(skill, 'name', type(skill).__name__)!r} returned {type(cmd).__name__}, "
+                            "expected JointCommand")
         finished = bool(getattr(skill, "finished", False))
         link.answer(state, cmd, finished)
         answered = (state.cycle, cmd, finished)
 
-
-def skill_name_of(skill) -> str:
-    return getattr(skill, "name", type(skill).__name__)

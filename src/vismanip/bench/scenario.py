@@ -27,6 +27,7 @@ from typing import Any
 
 from ..config import from_dict, load_toml
 from ..errors import ConfigError
+from ..sim.calibration import CALIBRATION_MODES
 from ..sim.config import (
     BallConfig,
     CameraConfig,
@@ -65,7 +66,7 @@ class Scenario:
     calibration: str = "exact"
 
     def __post_init__(self) -> None:
-        if self.calibration not in ("exact", "procedure"):
+        if self.calibration not in CALIBRATION_MODES:
             raise ConfigError(f"calibration: expected 'exact' or 'procedure', got {self.calibration!r}")
         if self.task not in task_kind_names():
             raise ConfigError(f"task: expected one of {task_kind_names()}, got {self.task!r}")

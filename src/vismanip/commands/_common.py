@@ -22,6 +22,7 @@ from rich.table import Table
 from ..bench.campaign import CampaignResult, run_campaign
 from ..bench.scenario import Scenario
 from ..runtime import ReportKey
+from ..sim.calibration import CALIBRATION_MODES
 
 __all__ = [
     "campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options",
@@ -258,7 +259,7 @@ def add_object_options(parser) -> None:
 def add_calibration_option(parser) -> None:
     """``--calibration exact|procedure``: override the scenario's calibration mode."""
     parser.add_argument(
-        "--calibration", choices=("exact", "procedure"), default=None,
+        "--calibration", choices=CALIBRATION_MODES, default=None,
         help="what skills are told of cameras and drag: exact (the truth) or procedure (what the lab's "
         "calibration procedure measures, once per campaign seed, cached); default: the scenario's",
     )

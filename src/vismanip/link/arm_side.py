@@ -2,7 +2,8 @@
 
 This is the part a user writes for a real arm (in Python with this class, or in any language
 with a msgpack library and :mod:`vismanip.link.messages`' schema): every control period, read
-the joints, :meth:`ArmLink.publish` them, take the newest command and apply it only if
+the joints, :meth:`ArmLink.publish` them, take the command (:meth:`ArmLink.wait_command`, a
+short wait or none; :attr:`ArmLink.newest` holds the newest received) and apply it only if
 :meth:`ArmLink.admit` says it is fresh; otherwise hold (decelerate to rest) and say so.
 The lab's ``vismanip arm-server`` (:mod:`vismanip.bench.arm_server`) is this loop around the
 simulated arm.
@@ -72,13 +73,6 @@ class ArmLink:
         msg = StateMessage(self.session, self.endpoint.next_seq(), time.monotonic(), int(cycle), state, int(frames_sent))
         self.endpoint.send(msg)
         return msg
-
-    def newest_command(self) -> CommandMessage | None:
-        """The newest command waiting (the others are superseded), without waiting."""
-        newest = None
-        while (msg := self._note(self.endpoint.receive(0.0))) is not None:
-            newest = msg
-        return newest
 
     def wait_command(self, state: StateMessage, timeout_s: float, resend_s: float = 1.0,
                      idle: Callable[[], bool] | None = None, idle_every_s: float = 0.005) -> CommandMessage | None:
