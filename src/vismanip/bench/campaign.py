@@ -8,15 +8,16 @@ once and reuses it for its trials (``World.reset`` restores the full simulation 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import logging
 import math
-import multiprocessing as mp
 import os
 import pickle
+import threading
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -34,13 +35,16 @@ from ..sim.calibration import (
 from ..sim.runner import EpisodeResult, EpisodeTask, run_episode
 from ..sim.scene import SceneParts
 from ..sim.world import World
-from ..skills import check_skill_fits, make_skill
+from ..skills import check_skill_fits, make_skill, skill_class
 from ..tasks import get_task_kind, register_task_kind, registered_task_kinds
+from .executors import Executor, LocalExecutor, make_executor
+from .journal import TrialJournal, campaign_header
 from .metrics import median_or_none, wilson_interval
 from .scenario import Scenario, load_scenario, task_kind
 
 __all__ = [
-    "TrialResult", "CampaignResult", "build_world", "run_trial", "run_recorded_trial", "run_campaign", "trial_rng",
+    "TrialResult", "CampaignResult", "CampaignInterrupted", "TrialJob", "build_world", "run_trial", "run_recorded_trial",
+    "run_campaign", "trial_rng",
 ]
 
 log = logging.getLogger(__name__)
@@ -219,8 +223,9 @@ def run_recorded_trial(
     return ep, task
 
 
-# one world per worker process, keyed by scenario
-_WORKER_WORLDS: dict[str, World] = {}
+# one world per worker thread (a lab's renderer belongs to the thread that made it), keyed by
+# scenario: a worker process keeps its lab from one batch of trials to the next
+_WORKER_WORLDS = threading.local()
 
 
 def _register_kinds(kinds: dict) -> None:
@@ -231,11 +236,71 @@ def _register_kinds(kinds: dict) -> None:
 def _worker(scenario: Scenario, skill_name: str, indices: list[int], seed: int, skill_options=None,
             calibration: LabCalibration | None = None) -> list[TrialResult]:
     key = repr((scenario, seed if calibration is not None else None))
-    if key not in _WORKER_WORLDS:
-        _WORKER_WORLDS.clear()
-        _WORKER_WORLDS[key] = build_world(scenario, seed, calibration)
-    world = _WORKER_WORLDS[key]
+    cached = getattr(_WORKER_WORLDS, "world", None)
+    if cached is None or cached[0] != key:
+        if cached is not None:
+            cached[1].close()
+        _WORKER_WORLDS.world = None
+        _WORKER_WORLDS.world = (key, build_world(scenario, seed, calibration))
+    world = _WORKER_WORLDS.world[1]
     return [run_trial(scenario, skill_name, i, seed, world, skill_options=skill_options)[0] for i in indices]
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """A campaign's trials as an executor runs them (:class:`vismanip.bench.executors.TrialJob`):
+    ``job(indices)`` in a worker (its cached lab), ``job.run_here(indices)`` in this process.
+    ``kinds``: the task kinds registered here, registered again in the worker (a fresh process
+    knows only the shipped ones)."""
+
+    scenario: Scenario
+    skill_name: str
+    seed: int
+    skill_options: dict[str, Any] | None = None
+    calibration: LabCalibration | None = None
+    kinds: dict[str, Any] = field(default_factory=dict)
+
+    def __call__(self, indices: list[int]) -> list[TrialResult]:
+        _register_kinds(self.kinds)
+        return _worker(self.scenario, self.skill_name, list(indices), self.seed, self.skill_options, self.calibration)
+
+    def run_here(self, indices) -> Iterator[TrialResult]:
+        world = build_world(self.scenario, self.seed, self.calibration)
+        try:
+            for i in indices:
+                yield run_trial(self.scenario, self.skill_name, i, self.seed, world, skill_options=self.skill_options)[0]
+        finally:
+            world.close()
+
+
+@dataclass(frozen=True)
+class _LinkJob:
+    """Trials with the skill here and the arm in a spawned ``vismanip arm-server`` (in this
+    process only: :class:`~vismanip.bench.executors.LocalExecutor` with one worker)."""
+
+    link: Any  # LinkOptions
+    skill_name: str
+    seed: int
+    skill_options: dict[str, Any] | None = None
+
+    def __call__(self, indices: list[int]) -> list[TrialResult]:
+        raise RuntimeError("a campaign across the link runs its trials in this process (one worker)")
+
+    def run_here(self, indices) -> Iterator[TrialResult]:
+        from .link_trial import ArmServerProcess, run_linked_trial
+
+        with ArmServerProcess(self.link) as server:
+            for i in indices:
+                yield run_linked_trial(server, self.skill_name, i, self.seed, self.skill_options)
+
+
+class CampaignInterrupted(KeyboardInterrupt):
+    """A campaign stopped by Ctrl-C (a KeyboardInterrupt): ``done`` of ``total`` trials had
+    finished, kept in ``trials_file`` (None: not kept)."""
+
+    def __init__(self, done: int, total: int, trials_file: Path | None) -> None:
+        super().__init__(f"campaign interrupted after {done} of {total} trials")
+        self.done, self.total, self.trials_file = done, total, trials_file
 
 
 @dataclass
@@ -254,6 +319,7 @@ class CampaignResult:
     skill_options: dict[str, Any] = field(default_factory=dict)
     link: dict[str, Any] | None = None  # how the skill and the arm were joined (None: one process)
     calibration: dict[str, Any] = field(default_factory=lambda: {"mode": "exact"})  # what skills were told
+    executor: dict[str, Any] = field(default_factory=lambda: {"name": "local"})  # where the trials ran
 
     @property
     def success_rate(self) -> float:
@@ -303,6 +369,7 @@ class CampaignResult:
             "success_rate": self.success_rate,
             "ci95": list(self.ci95),
             "wall_s": self.wall_s,
+            "executor": self.executor,
             "task": self.task,
             "reasons": self.reasons(),
             "error_metric": kind.error_metric,
@@ -342,56 +409,108 @@ def run_campaign(
     progress: Callable[[int, int], None] | None = None,
     skill_options: dict[str, Any] | None = None,
     link=None,
+    executor: str | Executor = "local",
+    scheduler: str | None = None,
+    trials_file: str | Path | None = None,
+    resume: bool = False,
+    batch_size: int | None = None,
 ) -> CampaignResult:
     """Run ``trials`` episodes of ``scenario`` with ``skill_name`` (default: the scenario's).
 
     Parameters
     ----------
-    workers : number of processes (1 runs in this process).
-    progress : called with (done, total) after each trial.
+    workers : how many trials run at once (``local``: 1 runs in this process, more in spawned
+        processes; ``dask``: the local cluster's workers).
+    progress : called with (done, total) after each trial (done counts the trials read back
+        from ``trials_file`` too).
     skill_options : keyword arguments of the skill's constructor (ablations).
     link : a :class:`vismanip.bench.link_trial.LinkOptions`: run the skill here and the arm in a
         ``vismanip arm-server`` process, joined by the UDP link (trials one after another;
-        ``workers`` is then ignored). None: skill and arm in one process.
+        ``workers`` and ``executor`` are then ignored). None: skill and arm in one process.
+    executor : ``"local"``, ``"dask"`` (:mod:`vismanip.bench.executors`) or an
+        :class:`~vismanip.bench.executors.Executor`; the trials are the same on every executor.
+    scheduler : with ``executor="dask"``, a running scheduler's address (``tcp://HOST:PORT``);
+        None: a local cluster on 127.0.0.1.
+    trials_file : keep every finished trial in this JSON-lines file as it finishes
+        (:mod:`vismanip.bench.journal`); None: keep none. A new campaign refuses an existing file.
+    resume : continue the campaign in ``trials_file``: the trials there are read back, not run
+        again (refused when the file belongs to another campaign).
+    batch_size : trials per task of a worker; default 1 with a ``trials_file`` (each trial
+        reaches the file as it finishes), else up to 5 (fewer tasks to send).
+
+    Raises
+    ------
+    CampaignInterrupted
+        on Ctrl-C (a KeyboardInterrupt) while trials run: the workers are stopped, the trials in
+        progress abandoned, the finished ones are in ``trials_file``.
+
+    Notes
+    -----
+    With a ``trials_file``, every trial (run now or read back) goes through the file's JSON round
+    trip (:func:`vismanip.bench.journal.plain`): arrays in reports and metrics are lists, and a
+    resumed campaign's results equal an uninterrupted one's.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
     skill_name = skill_name or scenario.default_skill
     make_skill(skill_name, **(skill_options or {}))  # fail early on an unknown name or option
     check_skill_fits(skill_name, scenario.task)
-    if trials < 1:
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
-    if workers < 1:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
-    t0 = time.perf_counter()
-    calibration = lab_calibration(scenario, seed)  # once per campaign seed (cached), before the workers start
-    results: list[TrialResult] = []
+    if resume and trials_file is None:
+        raise ValueError("resume: expected a trials_file to continue, got None")
+    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
+        raise ValueError(f"batch_size: expected an integer >= 1 or None, got {batch_size!r}")
     if link is not None:
-        from .link_trial import run_linked_campaign_trials
-
-        workers = 1
-        results = run_linked_campaign_trials(link, skill_name, trials, seed, skill_options, progress)
-    elif workers == 1:
-        world = build_world(scenario, seed, calibration)
-        for i in range(trials):
-            results.append(run_trial(scenario, skill_name, i, seed, world, skill_options=skill_options)[0])
-            if progress:
-                progress(len(results), trials)
-        world.close()
+        if getattr(skill_class(skill_name), "uses_truth", False):
+            raise ValueError(f"skill {skill_name!r} reads the ground truth (an oracle): it cannot run across the link")
+        runner: Executor = LocalExecutor(1)
+    elif isinstance(executor, Executor):
+        if scheduler is not None:
+            raise ValueError(f"scheduler: give it to the executor object, got {scheduler!r} beside one")
+        runner = executor
     else:
-        # small chunks keep the load balanced; results are sorted by index afterwards
-        chunk = max(1, min(5, math.ceil(trials / (4 * workers))))
-        batches = [list(range(i, min(i + chunk, trials))) for i in range(0, trials, chunk)]
-        ctx = mp.get_context("spawn")
-        # worker processes start afresh: task kinds registered in this process go with them
-        with ProcessPoolExecutor(
-            max_workers=workers, mp_context=ctx, initializer=_register_kinds, initargs=(registered_task_kinds(),)
-        ) as pool:
-            futures = [pool.submit(_worker, scenario, skill_name, b, seed, skill_options, calibration) for b in batches]
-            for fut in as_completed(futures):
-                results.extend(fut.result())
+        runner = make_executor(executor, workers, scheduler)
+    header = campaign_header(scenario, skill_name, trials, seed, skill_options,
+                             None if link is None else link.as_dict(), runner.as_dict())
+    t0 = time.perf_counter()
+    journal = None if trials_file is None else TrialJournal(trials_file, header, resume=resume)
+    try:
+        calibration = lab_calibration(scenario, seed)  # once per campaign seed (cached), before the workers start
+    except BaseException:
+        if journal is not None:
+            journal.close()
+        raise
+    results: list[TrialResult] = []
+    if journal is not None:
+        results = [TrialResult(**d) for d in journal.finished.values()]
+        if results:
+            log.info("%s: %d of %d trials read back", journal.path, len(results), trials)
+    todo = [i for i in range(trials) if journal is None or i not in journal.finished]
+    if link is not None:
+        job: Any = _LinkJob(link, skill_name, seed, skill_options)
+    else:
+        job = TrialJob(scenario, skill_name, seed, skill_options, calibration, dict(registered_task_kinds()))
+    if batch_size is None:
+        # small batches keep the load balanced; results are sorted by index afterwards
+        batch_size = 1 if journal is not None else max(1, min(5, math.ceil(len(todo) / (4 * runner.workers))))
+    if progress and results:
+        progress(len(results), trials)
+    try:
+        with contextlib.closing(runner.run(job, todo, batch_size)) as finished:
+            for tr in finished:
+                if journal is not None:
+                    tr = TrialResult(**journal.append(tr.as_dict()))
+                results.append(tr)
                 if progress:
                     progress(len(results), trials)
+    except KeyboardInterrupt:
+        raise CampaignInterrupted(len(results), trials, None if journal is None else journal.path) from None
+    finally:
+        if journal is not None:
+            journal.close()
     results.sort(key=lambda r: r.index)
     return CampaignResult(
         scenario=scenario.name,
@@ -399,11 +518,12 @@ def run_campaign(
         task=scenario.task,
         trials=trials,
         seed=seed,
-        workers=workers,
+        workers=runner.workers,
         successes=sum(r.success for r in results),
         wall_s=time.perf_counter() - t0,
         per_trial=results,
         skill_options=dict(skill_options or {}),
         link=None if link is None else link.as_dict(),
         calibration=calibration.as_dict() if calibration is not None else {"mode": "exact"},
+        executor=runner.as_dict(),
     )

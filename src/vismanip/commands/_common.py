@@ -51,11 +51,36 @@ def to_jsonable(obj: Any) -> Any:
 
 
 def write_json(path: str | Path, data: Any) -> Path:
-    """Write ``data`` (made JSON-friendly by :func:`to_jsonable`) to ``path``, creating its folder."""
+    """Write ``data`` (made JSON-friendly by :func:`to_jsonable`) to ``path``, creating its folder.
+
+    Atomically: the text goes to a temporary file in the same folder, which then replaces
+    ``path`` (``os.replace``): a reader, or a run killed half-way, never sees half a file."""
+    import os
+    import tempfile
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(to_jsonable(data), indent=2))
+    text = json.dumps(to_jsonable(data), indent=2)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o666 & ~_umask())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
     return path
+
+
+def _umask() -> int:
+    import os
+
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def git_commit(short: bool = True) -> str:
@@ -142,12 +167,14 @@ def make_output_folder(path: str | Path, option: str = "--out") -> Path:
 
 
 def campaign_with_progress(scenario: Scenario, skill: str, trials: int, seed: int, workers: int, quiet: bool = False,
-                           skill_options: dict[str, Any] | None = None, link=None) -> CampaignResult:
-    """Run a campaign with a rich progress bar (on the terminal); ``link``: see :func:`run_campaign`.
+                           skill_options: dict[str, Any] | None = None, link=None, **campaign: Any) -> CampaignResult:
+    """Run a campaign with a rich progress bar (on the terminal); ``link`` and ``campaign``
+    (``executor``, ``scheduler``, ``trials_file``, ``resume``): see :func:`run_campaign`.
     The arguments are checked (:func:`check_campaign_args`) before the bar is drawn."""
     check_campaign_args(scenario, skill, trials, seed, workers, skill_options)
     if quiet:
-        return run_campaign(scenario, skill, trials=trials, seed=seed, workers=workers, skill_options=skill_options, link=link)
+        return run_campaign(scenario, skill, trials=trials, seed=seed, workers=workers, skill_options=skill_options, link=link,
+                            **campaign)
     with Progress(
         TextColumn(f"[bold]{scenario.name}[/] / {skill}"),
         BarColumn(),
@@ -161,6 +188,7 @@ def campaign_with_progress(scenario: Scenario, skill: str, trials: int, seed: in
         return run_campaign(
             scenario, skill, trials=trials, seed=seed, workers=workers,
             progress=lambda done, total: progress.update(task, completed=done), skill_options=skill_options, link=link,
+            **campaign,
         )
 
 
