@@ -83,3 +83,70 @@ def test_bench_refuses_to_overwrite_an_interrupted_campaign(tmp_path, capsys):
     assert main([*ARGS, "--json", str(tmp_path / "r.json")]) == 2
     assert "exists (an interrupted campaign?): continue it with --resume, or delete it" in capsys.readouterr().err
     assert (tmp_path / "r.trials.jsonl").read_text() == "{}\n"
+
+
+# the leaderboard: `vismanip bench --all`
+
+def test_the_leaderboard_lists_every_skill_on_every_scenario_it_fits():
+    from vismanip.bench.leaderboard import leaderboard_entries
+    from vismanip.bench.scenario import load_scenario, scenario_names
+    from vismanip.skills import check_skill_fits, skill_names
+
+    entries = {e.name: e for e in leaderboard_entries()}
+    for scenario in scenario_names():
+        for skill in skill_names():
+            try:
+                check_skill_fits(skill, load_scenario(scenario).task)
+            except ValueError:
+                assert f"{scenario}/{skill}" not in entries
+            else:
+                assert f"{scenario}/{skill}" in entries
+    assert entries["standard/oracle"].oracle and entries["tabletop/grasp-oracle"].oracle
+    assert not entries["standard/catch-mono"].oracle
+    assert [e.name for e in leaderboard_entries(["standard/*"])] == ["standard/catch-mono", "standard/hold", "standard/oracle"]
+    with pytest.raises(ValueError, match=r"only: 'standard/toss' matches no SCENARIO/SKILL of the leaderboard; entries: "):
+        leaderboard_entries(["standard/toss"])
+
+
+@pytest.mark.sim
+def test_bench_all_writes_one_table_one_json_and_one_plot(tmp_path, capsys):
+    from vismanip.bench.campaign import run_campaign
+    from vismanip.commands.bench import trials_folder_for
+
+    out = tmp_path / "board.json"
+    folder = trials_folder_for(out)
+    assert folder == tmp_path / "board.trials"
+    # an entry finished before an interruption is read back, not run again
+    run_campaign("standard", "oracle", trials=1, seed=2, trials_file=folder / "standard--oracle.trials.jsonl")
+    argv = ["bench", "--all", "--only", "standard/oracle", "--only", "standard/hold", "--trials", "1", "--seed", "2",
+            "--workers", "1", "--quiet", "--json", str(out)]
+    assert main(argv) == 2  # the folder of an interrupted leaderboard is not overwritten
+    assert "continue it with --resume" in capsys.readouterr().err
+    assert main([*argv, "--resume"]) == 0
+    text = capsys.readouterr().out
+    assert "(oracle)" in text and "hold" in text  # (the table wraps on a narrow terminal)
+    d = json.loads(out.read_text())
+    rows = {(r["scenario"], r["skill"]): r for r in d["leaderboard"]}
+    assert set(rows) == {("standard", "oracle"), ("standard", "hold")}
+    assert rows["standard", "oracle"]["oracle"] and not rows["standard", "hold"]["oracle"]
+    for r in rows.values():
+        assert r["trials"] == 1 and 0.0 <= r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] <= 1.0
+        assert r["wall_s_per_episode_median"] > 0 and r["error_label"] == "catch error"
+    assert d["per_trial"]["standard/oracle"][0]["index"] == 0
+    assert (tmp_path / "board.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not folder.exists()  # every trial is in the results now
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["board.json", "board.png"]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["bench", "standard", "--all"], "--all: runs every shipped scenario, expected no SCENARIO, got 'standard'"),
+    (["bench", "--all", "--skill", "oracle"], "--skill: not with --all"),
+    (["bench", "--all", "--only", "nowhere/*"], "--only: 'nowhere/*' matches no SCENARIO/SKILL"),
+    (["bench", "standard", "--only", "standard/*"], "--only: only with --all, got 'standard/*'"),
+    (["bench"], "SCENARIO: expected a scenario name or TOML path (or --all for every scenario), got none"),
+])
+def test_bench_all_refuses_what_does_not_fit_it(argv, message, capsys):
+    assert main(argv) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith(f"vismanip bench: error: {message}")
+    assert out == ""

@@ -74,6 +74,13 @@ class Executor(ABC):
         """What a campaign's JSON and trials file record of the executor."""
         return {"name": self.name, "workers": self.workers}
 
+    def __enter__(self) -> Executor:
+        """Keep what the executor starts (its workers) from one :meth:`run` to the next, where it can."""
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
 
 def _ignore_sigint() -> None:
     # Ctrl-C reaches the whole process group: the campaign's process stops the workers itself
@@ -144,6 +151,8 @@ class DaskExecutor(Executor):
 
     Each worker builds the lab once and keeps it for its later batches (a per-thread cache in
     the worker process); its ``vismanip`` must be the version of this process (the same trials).
+    Used as a context manager, the executor keeps its cluster (and client) from one :meth:`run`
+    to the next (several campaigns, e.g. the leaderboard); otherwise each run starts and closes it.
     """
 
     name = "dask"
@@ -162,6 +171,20 @@ class DaskExecutor(Executor):
         self.scheduler = scheduler
         self.timeout_s = float(timeout_s)
         self._cluster_workers: int | None = None
+        self._kept = None  # (cluster, client) while used as a context manager
+
+    def __enter__(self) -> DaskExecutor:
+        import distributed  # noqa: F401  (configures its loggers on import)
+
+        with _dask_logs_quiet() if not log.isEnabledFor(logging.DEBUG) else contextlib.nullcontext():
+            self._kept = self._connect()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        kept, self._kept = self._kept, None
+        if kept is not None:
+            with _dask_logs_quiet() if not log.isEnabledFor(logging.DEBUG) else contextlib.nullcontext():
+                _close(*kept)
 
     @property
     def workers(self) -> int:
@@ -196,7 +219,7 @@ class DaskExecutor(Executor):
     def _run(self, job: TrialJob, indices: Sequence[int], batch_size: int) -> Iterator[Any]:
         from dask.distributed import as_completed as dask_as_completed
 
-        cluster, client = self._connect()
+        cluster, client = self._kept or self._connect()
         futures = []
         try:
             client.wait_for_workers(1, timeout=self.timeout_s)
@@ -212,9 +235,14 @@ class DaskExecutor(Executor):
                 client.cancel(futures, force=True)
             raise
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            if self._kept is None:
+                _close(cluster, client)
+
+
+def _close(cluster, client) -> None:
+    client.close()
+    if cluster is not None:
+        cluster.close()
 
 
 @contextlib.contextmanager

@@ -21,6 +21,15 @@ with ``--workers`` processes, or with ``--scheduler tcp://HOST:PORT`` on a runni
 (every worker with the same vismanip installed; ``MUJOCO_GL=egl`` for skills that render)::
 
     vismanip bench standard --skill catch-mono --trials 1000 --executor dask --scheduler tcp://10.0.0.5:8786 --json mono.json
+
+``--all`` is the leaderboard: every installed skill on every shipped scenario it applies to (the
+oracles included and labelled), the same trials for every skill of a scenario; one table (success
+with its Wilson interval, the task's median headline distance, compute per frame, wall time per
+episode) and, with ``--json OUT.json``, the plot of the rates ``OUT.png`` (``--only`` picks
+entries by ``SCENARIO/SKILL`` patterns)::
+
+    vismanip bench --all --trials 20 --seed 0 --workers 2 --json leaderboard.json
+    vismanip bench --all --only 'standard/*' --only '*/oracle' --trials 5
 """
 
 from __future__ import annotations
@@ -29,6 +38,9 @@ import argparse
 import os
 import shlex
 import sys
+from pathlib import Path
+
+from rich.table import Table
 
 from ..bench.executors import EXECUTORS
 from ..bench.journal import trials_file_for
@@ -39,6 +51,7 @@ from ._common import (
     add_object_options,
     campaign_with_progress,
     check_campaign_args,
+    check_count,
     console,
     parse_options,
     provenance,
@@ -55,9 +68,16 @@ HELP = "run a campaign of one skill on a scenario and report success rates"
 
 def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "scenario", metavar="SCENARIO",
+        "scenario", metavar="SCENARIO", nargs="?", default=None,
         help=f"a shipped scenario ({', '.join(scenario_names())}) or the path of a scenario TOML file",
     )
+    parser.add_argument("--all", action="store_true",
+                        help="the leaderboard: every installed skill on every shipped scenario it applies to (oracles "
+                        "included and labelled), the same trials for every skill of a scenario; one table, and with "
+                        "--json PATH a plot of the success rates beside it (PATH with .png)")
+    parser.add_argument("--only", action="append", default=[], metavar="SCENARIO/SKILL",
+                        help="with --all: only the entries matching this shell pattern (repeatable), e.g. 'standard/*', "
+                        "'*/oracle'")
     parser.add_argument(
         "--skill", default=None, metavar="NAME",
         help="skill to run (default: the scenario's default_skill); one of: "
@@ -153,6 +173,12 @@ def _interrupted(exc: KeyboardInterrupt, trials_file) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.all:
+        return _run_all(args)
+    if args.only:
+        raise ValueError(f"--only: only with --all, got {args.only[0]!r}")
+    if args.scenario is None:
+        raise ValueError("SCENARIO: expected a scenario name or TOML path (or --all for every scenario), got none")
     scenario = with_calibration(scenario_with_objects(load_scenario(args.scenario), args), args)
     skill = args.skill or scenario.default_skill
     options = parse_options(args.set)
@@ -170,3 +196,87 @@ def run(args: argparse.Namespace) -> int:
         campaign["trials_file"].unlink(missing_ok=True)  # every trial is in the results now
         console.print(f"results written to {path}")
     return 0
+
+
+def _run_all(args: argparse.Namespace) -> int:
+    """``vismanip bench --all``: the leaderboard (:mod:`vismanip.bench.leaderboard`)."""
+    from ..bench.leaderboard import leaderboard_entries, leaderboard_row
+
+    if args.scenario is not None:
+        raise ValueError(f"--all: runs every shipped scenario, expected no SCENARIO, got {args.scenario!r} "
+                         "(--only SCENARIO/SKILL picks entries)")
+    for option, given in (("--skill", args.skill is not None), ("--set", bool(args.set)), ("--link", args.link != "none"),
+                          ("--object", bool(args.object))):
+        if given:
+            raise ValueError(f"{option}: not with --all (every skill runs with its defaults, with the arm in this process)")
+    check_count("--trials", args.trials)
+    check_count("--seed", args.seed, 0)
+    check_count("--workers", args.workers)
+    try:
+        entries = leaderboard_entries(args.only)
+    except ValueError as exc:
+        raise ValueError(f"--{exc}") from None
+    folder = trials_folder_for(args.json) if args.json else None
+    campaign = _campaign_options(args, None)
+    if folder is not None and not args.resume and folder.is_dir() and any(folder.iterdir()):
+        raise ValueError(f"--all: {str(folder)!r} holds the trials of an interrupted leaderboard: continue it with "
+                         "--resume, or delete the folder to start again")
+    executor = campaign["executor"]
+    if isinstance(executor, str):
+        from ..bench.executors import make_executor
+
+        executor = make_executor(executor, args.workers)
+    rows, per_trial = [], {}
+    with executor:
+        for entry in entries:
+            scenario = with_calibration(load_scenario(entry.scenario), args)
+            trials_file = None if folder is None else folder / f"{entry.scenario}--{entry.skill}.trials.jsonl"
+            try:
+                result = campaign_with_progress(scenario, entry.skill, args.trials, args.seed, args.workers,
+                                                quiet=args.quiet, executor=executor, trials_file=trials_file,
+                                                resume=bool(args.resume and trials_file is not None and trials_file.exists()))
+            except KeyboardInterrupt as exc:
+                console.print(f"{entry.name}:", end=" ")
+                return _interrupted(exc, folder)
+            rows.append(leaderboard_row(entry, result))
+            per_trial[entry.name] = [{k: t[k] for k in ("index", "success", "reason", "outcome", "error_m")}
+                                     for t in result.as_dict()["per_trial"]]
+    console.print(leaderboard_table(rows, args.trials, args.seed))
+    if args.json:
+        from ..viz.leaderboard import plot_leaderboard
+
+        plot = plot_leaderboard(Path(args.json).with_suffix(".png"), rows,
+                                title=f"vismanip bench --all: {args.trials} trials per entry, seed {args.seed}")
+        path = write_json(args.json, {**provenance(), "trials": args.trials, "seed": args.seed,
+                                      "executor": executor.as_dict(), "plot": plot.name, "leaderboard": rows,
+                                      "per_trial": per_trial})
+        for entry in entries:  # every trial is in the results now
+            (folder / f"{entry.scenario}--{entry.skill}.trials.jsonl").unlink(missing_ok=True)
+        if folder.is_dir() and not any(folder.iterdir()):
+            folder.rmdir()
+        console.print(f"results written to {path}, plot to {plot}")
+    return 0
+
+
+def trials_folder_for(json_path) -> Path:
+    """Where ``--all --json OUT.json`` keeps each entry's trials file: ``OUT.trials/``."""
+    p = Path(json_path)
+    return p.with_name((p.stem if p.suffix == ".json" else p.name) + ".trials")
+
+
+def leaderboard_table(rows: list[dict], trials: int, seed: int) -> Table:
+    """The leaderboard as a table: success with its Wilson interval, the task's headline distance,
+    the skill's compute per frame and the wall time per episode."""
+    t = Table(title=f"leaderboard: {trials} trials per entry (the same for every skill of a scenario), seed {seed}")
+    t.caption = "success: rate (95 % Wilson interval); error: median of the task's headline distance"
+    for name, justify in (("scenario", "left"), ("skill", "left"), ("success", "right"), ("error", "right"),
+                          ("compute/frame", "right"), ("wall/episode", "right")):
+        t.add_column(name, justify=justify)
+    for r in rows:
+        lo, hi = r["ci95"]
+        err = "-" if r["error_m_median"] is None else f"{r['error_m_median'] * 1e3:.3g} mm ({r['error_label']})"
+        cpf = "-" if r["compute_per_frame_ms_median"] is None else f"{r['compute_per_frame_ms_median']:.2f} ms"
+        wall = "-" if r["wall_s_per_episode_median"] is None else f"{r['wall_s_per_episode_median']:.2f} s"
+        t.add_row(r["scenario"], r["skill"] + (" (oracle)" if r["oracle"] else ""),
+                  f"{r['successes']}/{r['trials']} {r['success_rate']:.2f} ({lo:.2f}-{hi:.2f})", err, cpf, wall)
+    return t
