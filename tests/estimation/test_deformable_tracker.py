@@ -79,7 +79,7 @@ def flap():
 
 
 def _track(mesh, seq, stage):
-    tracker = FemTracker(mesh, FemTrackerConfig(iterations=2), rigid_stage=stage)
+    tracker = FemTracker(mesh, FemTrackerConfig(), rigid_stage=stage)
     s = mesh.surface_nodes
     node_err, surf_vis, surf_occ, rest_err = [], [], [], []
     for x_true in seq.x_true:

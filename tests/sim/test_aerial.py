@@ -70,7 +70,7 @@ def test_pelican_numbers_and_mixer():
 
 
 def test_hover_holds_altitude_without_wind(world):
-    world.reset(START)
+    world.place(START)
     worst, inside = 0.0, True
     for _ in range(1500):  # 3 s
         world.step()
@@ -84,8 +84,8 @@ def test_hover_holds_altitude_without_wind(world):
 
 
 def test_velocity_step_response(world):
-    world.reset(START)
-    world.command((0.5, 0.0, 0.0), 0.0)
+    world.place(START)
+    world.set_references((0.5, 0.0, 0.0), 0.0)
     t, v = [], []
     for _ in range(1000):  # 2 s
         world.step()
@@ -98,8 +98,8 @@ def test_velocity_step_response(world):
 
 
 def test_yaw_rate_step_response(world):
-    world.reset(START)
-    world.command(np.zeros(3), 1.0)
+    world.place(START)
+    world.set_references(np.zeros(3), 1.0)
     t, r = [], []
     for _ in range(1000):
         world.step()
@@ -112,8 +112,8 @@ def test_yaw_rate_step_response(world):
 
 
 def test_thrust_limits_are_respected_when_saturated(world):
-    world.reset(START)
-    world.command((0.0, 0.0, 4.0), 3.0)  # climb and spin harder than the rotors can
+    world.place(START)
+    world.set_references((0.0, 0.0, 4.0), 3.0)  # climb and spin harder than the rotors can
     inside = True
     for _ in range(500):
         world.step()
@@ -123,7 +123,7 @@ def test_thrust_limits_are_respected_when_saturated(world):
 
 def test_gusts_keep_the_vehicle_near_its_hover_point():
     w = AerialWorld(AerialConfig(wind=WindConfig(mean_force_n=(1.0, 0.0, 0.0), gust_sigma_n=1.5)), seed=3)
-    w.reset(START)
+    w.place(START)
     worst, tilt = 0.0, 0.0
     for _ in range(2500):  # 5 s
         w.step()
@@ -136,8 +136,8 @@ def test_gusts_keep_the_vehicle_near_its_hover_point():
 
 
 def test_arm_joints_stay_in_their_ranges(world):
-    world.reset(START)
-    world.command(np.zeros(3), 0.0, qd_arm=(10.0, -10.0, 10.0, 10.0))  # beyond the servos' speed
+    world.place(START)
+    world.set_references(np.zeros(3), 0.0, qd_arm=(10.0, -10.0, 10.0, 10.0))  # beyond the servos' speed
     q_lo, q_hi, qd_max, worst_qd = world.q_min, world.q_max, world.qd_max, 0.0
     for _ in range(750):  # 1.5 s: every joint reaches its range end
         world.step()
@@ -145,13 +145,13 @@ def test_arm_joints_stay_in_their_ranges(world):
         assert np.all(s.q >= q_lo - 1e-3) and np.all(s.q <= q_hi + 1e-3)
         worst_qd = max(worst_qd, float(np.max(np.abs(s.qd) / qd_max)))
     assert worst_qd < 1.2, worst_qd
-    assert world.clipped_arm_commands == 1
+    assert world.command_counts.periods_clipped == 1 and world.command_counts.range_steps > 0
     q = world.arm_state().q
     assert q[0] == pytest.approx(q_hi[0] - 0.02, abs=0.05) and q[1] == pytest.approx(q_lo[1] + 0.02, abs=0.1)
 
 
 def test_bar_rests_on_its_supports_and_lifts_off(world):
-    world.reset(START)
+    world.place(START)
     world.run(1.0)
     assert abs(world.bar_lift_m()) < 1e-3
     assert np.allclose(world.T_world_bar()[:3, :3], np.eye(3), atol=1e-3)
@@ -163,7 +163,7 @@ def test_bar_rests_on_its_supports_and_lifts_off(world):
 
 
 def test_cameras_render_and_markers_are_seen_onboard(world):
-    world.reset(START)
+    world.place((0.0, -0.8, 1.5), yaw=np.pi / 2)  # an aerial-bar start: behind the bar, facing along it
     world.run(0.1)
     rgb, _ = world.render("onboard")
     hand, _ = world.render("hand")
@@ -177,19 +177,19 @@ def test_cameras_render_and_markers_are_seen_onboard(world):
         px = rgb[v - 1:v + 2, u - 1:u + 2].reshape(-1, 3).mean(axis=0)
         assert np.all((px > 110) == want), (u, v, px)
     spread = uv.max(axis=0) - uv.min(axis=0)
-    assert spread[0] > 80 and spread[1] > 10, spread  # the polygon is not degenerate
+    assert spread[0] > 20 and spread[1] > 20, spread  # the polygon is not degenerate
 
 
 def test_scripted_grasp_lifts_the_bar_without_vehicle_contact(world):
     # heading along the bar: the OMX has no wrist roll, its fingers close across the arm's plane
-    world.reset((0.0, -0.157, 1.40), yaw=np.pi / 2, gripper=1.0)
+    world.place((0.0, -0.157, 1.40), yaw=np.pi / 2, gripper=1.0)
     world.run(0.5)
-    world.command((0.0, 0.0, -0.03), 0.0)
+    world.set_references((0.0, 0.0, -0.03), 0.0)
     world.run(1.0)
-    world.command(np.zeros(3), 0.0, gripper=0.0)
+    world.set_references(np.zeros(3), 0.0, gripper=0.0)
     world.run(1.0)
     assert 0.1 < world.arm_state().gripper < 0.3  # stopped by the 30 mm bar (stroke 20-75 mm)
-    world.command((0.0, 0.0, 0.1), 0.0)
+    world.set_references((0.0, 0.0, 0.1), 0.0)
     touched = False
     for _ in range(15):  # 3 s
         world.run(0.2)

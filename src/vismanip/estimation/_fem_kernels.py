@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True, error_model="numpy")
 def _polar_newton(F, R, C):
     det = (F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1]) - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
            + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0]))
@@ -72,7 +72,7 @@ def _polar_newton(F, R, C):
             break
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=True, error_model="numpy")
 def corotational_pass(x, tets, X_e, Dm_inv, K_e, pos, c_blocks, R_out, f_out, data_out):
     """For every element: ``R_e`` into ``R_out`` (M, 3, 3), ``R_e K_e (R_e^T x_e - X_e)``
     added into ``f_out`` (3N,), and ``c_blocks * R_e K_ij R_e^T`` added into ``data_out`` at

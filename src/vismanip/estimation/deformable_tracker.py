@@ -53,7 +53,8 @@ from .fem import CorotationalFem, FemMaterial, ImplicitEulerSettings
 from .mesh_visibility import visible_nodes
 from .tet_mesh import TetMesh
 
-__all__ = ["FemTrackerConfig", "FemTracker", "TrackStep", "correspondence_forces", "vertex_normals", "surface_distances",
+__all__ = ["FemTrackerConfig", "FemTracker", "TrackStep", "nearest_pairs", "spring_forces", "correspondence_forces",
+           "vertex_normals", "surface_distances",
            "closest_points_on_triangles", "STAGES"]
 
 STAGES = ("visibility", "icp", "correspondences", "forces", "fem_solve")
@@ -86,7 +87,7 @@ class FemTrackerConfig:
     material: FemMaterial = field(default_factory=lambda: FemMaterial(young_modulus_pa=2e4, poisson_ratio=0.4,
                                                                        rayleigh_mass=2.0, rayleigh_stiffness=0.0))
     dt_s: float = 0.1
-    iterations: int = 2
+    iterations: int = 1
     cg_iterations: int = 25
     compression_stiffness: float = 20.0
     stretching_stiffness: float = 20.0
@@ -95,7 +96,7 @@ class FemTrackerConfig:
     visibility_tolerance_m: float = 0.004
     occlusion_tolerance_m: float = 0.01
     max_cloud_points: int = 3000
-    point_to_plane: bool = True
+    point_to_plane: bool = False
 
     def __post_init__(self) -> None:
         check_positive("FemTrackerConfig.dt_s", self.dt_s)
@@ -150,56 +151,71 @@ def vertex_normals(x: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
 
-def correspondence_forces(x: np.ndarray, visible_idx: np.ndarray, cloud: np.ndarray, cloud_tree: cKDTree,
-                          k_compression: float, k_stretching_per_point: float,
-                          max_distance_m: float, normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int, int]:
-    """The springs of the two nearest-neighbour searches (lecture slide 40/54).
+def nearest_pairs(x: np.ndarray, visible_idx: np.ndarray, cloud: np.ndarray, cloud_tree: cKDTree,
+                  max_distance_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The two nearest-neighbour searches of lecture slide 40/54.
+
+    Returns ``(i_c, j_c, i_s, j_s)``: compression pairs, visible node ``i_c`` and its nearest
+    cloud point ``j_c`` (visible mesh surface -> cloud), and stretching pairs, cloud point ``j_s``
+    and its nearest visible node ``i_s`` (cloud -> mesh); node indices into ``x``, pairs farther
+    than ``max_distance_m`` dropped. ``cloud_tree`` is the KD-tree of ``cloud`` (P, 3) m.
+    """
+    xv = x[visible_idx]
+    d1, j = cloud_tree.query(xv, k=1, distance_upper_bound=max_distance_m)
+    ok1 = np.isfinite(d1)
+    d2, i = cKDTree(xv, balanced_tree=False, compact_nodes=False).query(cloud, k=1, distance_upper_bound=max_distance_m)
+    ok2 = np.isfinite(d2)
+    return visible_idx[ok1], j[ok1], visible_idx[i[ok2]], np.flatnonzero(ok2)
+
+
+def spring_forces(x: np.ndarray, cloud: np.ndarray, pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+                  k_compression: float, k_stretching_per_point: float,
+                  normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The elastic forces between correspondences (lecture slide 40/54; Petit et al. 2015, sec.
+    III-C): ``f_i += k (p_j - x_i)`` for each pair of :func:`nearest_pairs`.
 
     Parameters
     ----------
-    x : (N, 3) node positions, m.
-    visible_idx : (V,) indices of the visible nodes.
-    cloud : (P, 3) the segmented cloud, m; ``cloud_tree`` its KD-tree.
-    k_compression : N/m of each visible node -> cloud spring.
-    k_stretching_per_point : N/m of each cloud point -> nearest visible node spring.
-    max_distance_m : longer pairs are dropped.
+    x : (N, 3) node positions, m; ``cloud`` (P, 3) m.
+    pairs : ``(i_c, j_c, i_s, j_s)`` of :func:`nearest_pairs`.
+    k_compression : N/m of each compression spring; ``k_stretching_per_point`` of each
+        stretching spring.
     normals : (N, 3) unit surface normals at the nodes, or None. Given, each spring pulls only
         along its node's normal, ``k n n^T (p_j - x_i)`` (point-to-plane, as in point-to-plane
-        ICP, Chen & Medioni 1992): the pairs of nearest neighbours are not the same material
-        points, and their tangential offsets, which only bias the shape, are dropped.
+        ICP, Chen & Medioni 1992): nearest neighbours are not the same material points, and this
+        drops their tangential offsets.
 
     Returns
     -------
-    f_ext : (N, 3) ``sum k (p_j - x_i)``, N.
-    k_node : (N,) the summed spring stiffness at each node, N/m (the springs' ``-d f / d x``).
-    n_compression, n_stretching : pairs kept.
+    f_ext : (N, 3) N; k_node : (N,) the summed spring stiffness at each node, N/m (the springs'
+    ``-d f / d x``, for the implicit step).
     """
+    i_c, j_c, i_s, j_s = pairs
     n = len(x)
-    xv = x[visible_idx]
     f = np.zeros((n, 3))
     k = np.zeros(n)
-    # visible mesh surface -> cloud: compression
-    d1, j = cloud_tree.query(xv, k=1, distance_upper_bound=max_distance_m)
-    ok1 = np.isfinite(d1)
-    i1 = visible_idx[ok1]
-    diff1 = cloud[j[ok1]] - xv[ok1]
+    diff1 = cloud[j_c] - x[i_c]
+    diff2 = cloud[j_s] - x[i_s]
     if normals is not None:
-        n1 = normals[i1]
+        n1, n2 = normals[i_c], normals[i_s]
         diff1 = n1 * np.einsum("ij,ij->i", n1, diff1)[:, None]
-    np.add.at(f, i1, k_compression * diff1)
-    k += np.bincount(i1, minlength=n) * k_compression
-    # cloud -> visible mesh surface: stretching
-    d2, i = cKDTree(xv).query(cloud, k=1, distance_upper_bound=max_distance_m)
-    ok2 = np.isfinite(d2)
-    i2 = visible_idx[i[ok2]]
-    diff = cloud[ok2] - x[i2]
-    if normals is not None:
-        n2 = normals[i2]
-        diff = n2 * np.einsum("ij,ij->i", n2, diff)[:, None]
+        diff2 = n2 * np.einsum("ij,ij->i", n2, diff2)[:, None]
+    f[i_c] += k_compression * diff1  # each visible node appears once
+    k[i_c] += k_compression
     for a in range(3):
-        f[:, a] += np.bincount(i2, weights=k_stretching_per_point * diff[:, a], minlength=n)
-    k += np.bincount(i2, minlength=n) * k_stretching_per_point
-    return f, k, int(ok1.sum()), int(ok2.sum())
+        f[:, a] += np.bincount(i_s, weights=k_stretching_per_point * diff2[:, a], minlength=n)
+    k += np.bincount(i_s, minlength=n) * k_stretching_per_point
+    return f, k
+
+
+def correspondence_forces(x: np.ndarray, visible_idx: np.ndarray, cloud: np.ndarray, cloud_tree: cKDTree,
+                          k_compression: float, k_stretching_per_point: float, max_distance_m: float,
+                          normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, int, int]:
+    """:func:`nearest_pairs` then :func:`spring_forces`: ``(f_ext (N, 3) N, k_node (N,) N/m,
+    n_compression, n_stretching)``."""
+    pairs = nearest_pairs(x, visible_idx, cloud, cloud_tree, max_distance_m)
+    f, k = spring_forces(x, cloud, pairs, k_compression, k_stretching_per_point, normals)
+    return f, k, len(pairs[0]), len(pairs[2])
 
 
 class FemTracker:
@@ -212,11 +228,14 @@ class FemTracker:
     config : tuning.
     rigid_stage : ``(source (V, 3), target (P, 3)) -> T_target_source (4, 4)``, or None.
     backend : the FEM's (``"auto"``, ``"numpy"``, ``"numba"``).
+    clock : the clock of the stage timings, s (``time.perf_counter``: wall time;
+        ``time.thread_time``: CPU time, which a loaded machine does not inflate).
     """
 
     def __init__(self, mesh: TetMesh, config: FemTrackerConfig = FemTrackerConfig(),
-                 rigid_stage: RigidStage | None = None, backend: str = "auto") -> None:
-        self.mesh, self.config, self.rigid_stage = mesh, config, rigid_stage
+                 rigid_stage: RigidStage | None = None, backend: str = "auto",
+                 clock: Callable[[], float] = time.perf_counter) -> None:
+        self.mesh, self.config, self.rigid_stage, self._clock = mesh, config, rigid_stage, clock
         self.fem = CorotationalFem(mesh, config.material, backend=backend)
         self.settings = ImplicitEulerSettings(dt_s=config.dt_s, cg_iterations=config.cg_iterations, cg_tolerance=1e-6)
         self._surface = mesh.surface_nodes
@@ -231,7 +250,7 @@ class FemTracker:
               measured_depth_m: np.ndarray | None = None) -> TrackStep:
         """Update the mesh from one segmented cloud (P, 3) world m, seen by ``camera`` at
         ``T_world_cam``; ``measured_depth_m`` (H, W) m lets the visibility test see occluders."""
-        cfg = self.config
+        cfg, clock = self.config, self._clock
         timings = dict.fromkeys(STAGES, 0.0)
         cloud = np.asarray(cloud_world, dtype=float)
         if cloud.ndim != 2 or cloud.shape[1] != 3:
@@ -239,42 +258,45 @@ class FemTracker:
         if len(cloud) > cfg.max_cloud_points:
             cloud = cloud[np.linspace(0, len(cloud) - 1, cfg.max_cloud_points).astype(np.int64)]
         T_rigid = np.eye(4)
-        t0 = time.perf_counter()
+        t0 = clock()
         visible = visible_nodes(self.x, self.mesh.faces, T_world_cam, camera, cell_px=cfg.visibility_cell_px,
                                 tolerance_m=cfg.visibility_tolerance_m, measured_depth_m=measured_depth_m,
                                 occlusion_tolerance_m=cfg.occlusion_tolerance_m, surface=self._surface)
-        timings["visibility"] = time.perf_counter() - t0
+        timings["visibility"] = clock() - t0
         vis_idx = np.flatnonzero(visible)
         if len(vis_idx) < 4 or len(cloud) < 4:
             return TrackStep(success=False, reason=f"too little to match: {len(vis_idx)} visible nodes, {len(cloud)} cloud points",
                              x=self.x.copy(), visible=visible, T_rigid=T_rigid, n_cloud=len(cloud), n_compression=0,
                              n_stretching=0, cg_iterations=(), timings_s=timings)
         if self.rigid_stage is not None:
-            t0 = time.perf_counter()
+            t0 = clock()
             T_rigid = np.asarray(self.rigid_stage(self.x[vis_idx], cloud), dtype=float)
             if T_rigid.shape != (4, 4):
                 raise ValueError(f"rigid_stage: expected a (4, 4) transform, got shape {T_rigid.shape}")
             self.x = self.x @ T_rigid[:3, :3].T + T_rigid[:3, 3]
             self.v = self.v @ T_rigid[:3, :3].T
-            timings["icp"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        tree = cKDTree(cloud)
-        timings["correspondences"] += time.perf_counter() - t0
+            timings["icp"] = clock() - t0
+        t0 = clock()
+        tree = cKDTree(cloud, balanced_tree=False, compact_nodes=False)  # faster to build, as fast to query here
+        timings["correspondences"] += clock() - t0
         k_s = cfg.stretching_stiffness * len(vis_idx) / len(cloud)
         cg_its = []
         n_c = n_s = 0
         for _ in range(int(cfg.iterations)):
-            t0 = time.perf_counter()
+            t0 = clock()
+            pairs = nearest_pairs(self.x, vis_idx, cloud, tree, cfg.max_correspondence_m)
+            t1 = clock()
             normals = vertex_normals(self.x, self.mesh.faces) if cfg.point_to_plane else None
-            f_ext, k_node, n_c, n_s = correspondence_forces(self.x, vis_idx, cloud, tree, cfg.compression_stiffness,
-                                                            k_s, cfg.max_correspondence_m, normals)
-            t1 = time.perf_counter()
+            f_ext, k_node = spring_forces(self.x, cloud, pairs, cfg.compression_stiffness, k_s, normals)
+            n_c, n_s = len(pairs[0]), len(pairs[2])
+            t2 = clock()
             step = self.fem.step(self.x, self.v, f_ext, self.settings, ext_stiffness=k_node)
-            t2 = time.perf_counter()
+            t3 = clock()
             self.x, self.v = step.x, step.v
             cg_its.append(step.cg.iterations)
             timings["correspondences"] += t1 - t0
-            timings["fem_solve"] += t2 - t1
+            timings["forces"] += t2 - t1
+            timings["fem_solve"] += t3 - t2
         return TrackStep(success=True, reason="", x=self.x.copy(), visible=visible, T_rigid=T_rigid, n_cloud=len(cloud),
                          n_compression=n_c, n_stretching=n_s, cg_iterations=tuple(cg_its), timings_s=timings)
 

@@ -20,7 +20,7 @@ from .registration import IcpSettings, RegistrationResult, refine_icp
 __all__ = ["icp_rigid_stage"]
 
 
-def icp_rigid_stage(max_correspondence_m: float = 0.03, settings: IcpSettings = IcpSettings(max_iterations=20, min_fitness=0.3),
+def icp_rigid_stage(max_correspondence_m: float = 0.03, settings: IcpSettings = IcpSettings(max_iterations=10, min_fitness=0.3),
                     log: list[RegistrationResult] | None = None) -> Callable[[np.ndarray, np.ndarray], np.ndarray]:
     """A rigid stage for the tracker: point-to-point ICP (:func:`.registration.refine_icp`, Besl &
     McKay 1992) of the visible nodes (source) onto the cloud (target), from the identity (the mesh
