@@ -2,8 +2,11 @@
 
 Trial ``i`` of a campaign with seed ``s`` draws everything random (the throw, camera noise and
 drops, the skill's own randomness) from ``np.random.SeedSequence([s, i])``, so the same seed
-gives the same numbers whatever the number of workers. Each worker process builds the lab
-once and reuses it for its trials (``World.reset`` restores the full simulation state).
+gives the same numbers whatever the number of workers or the executor (this process, local
+processes, a Dask cluster: :mod:`vismanip.bench.executors`). Each worker builds the lab once and
+reuses it for its trials (``World.reset`` restores the full simulation state). A campaign may
+keep every finished trial in a trials file as it finishes and be resumed from it
+(:mod:`vismanip.bench.journal`).
 """
 
 from __future__ import annotations
