@@ -20,7 +20,7 @@ command with ``--resume`` continues it and writes the same JSON as a run that wa
 with ``--workers`` processes, or with ``--scheduler tcp://HOST:PORT`` on a running cluster
 (every worker with the same vismanip installed; ``MUJOCO_GL=egl`` for skills that render)::
 
-    vismanip bench standard --skill catch-mono --trials 1000 --executor dask --scheduler tcp://10.0.0.5:8786 --json mono.json
+    vismanip bench standard --skill catch-mono --trials 1000 --executor dask --scheduler tcp://scheduler-host:8786 --json mono.json
 
 ``--all`` is the leaderboard: every installed skill on every shipped scenario it applies to (the
 oracles included and labelled), the same trials for every skill of a scenario; one table (success
