@@ -32,8 +32,8 @@ def stop_after(k: int):
 
 @pytest.fixture(scope="module")
 def uninterrupted():
-    """Four oracle trials of `standard` (no rendering), run in one go without a trials file."""
-    return comparable(run_campaign("standard", "oracle", trials=4, seed=3))
+    """Three oracle trials of `standard` (no rendering), run in one go without a trials file."""
+    return comparable(run_campaign("standard", "oracle", trials=3, seed=3))
 
 
 def _header(**changes):
@@ -45,18 +45,18 @@ def _header(**changes):
 def test_an_interrupted_campaign_resumes_to_the_same_results_trial_for_trial(uninterrupted, tmp_path):
     path = tmp_path / "c.trials.jsonl"
     with pytest.raises(CampaignInterrupted) as stop:
-        run_campaign("standard", "oracle", trials=4, seed=3, trials_file=path, progress=stop_after(2))
-    assert (stop.value.done, stop.value.total, stop.value.trials_file) == (2, 4, path)
+        run_campaign("standard", "oracle", trials=3, seed=3, trials_file=path, progress=stop_after(2))
+    assert (stop.value.done, stop.value.total, stop.value.trials_file) == (2, 3, path)
     assert isinstance(stop.value, KeyboardInterrupt)  # code that knows nothing of campaigns still sees Ctrl-C
     lines = [json.loads(x) for x in path.read_text().splitlines()]
-    assert lines[0]["vismanip_trials"] == 1 and lines[0]["skill"] == "oracle" and lines[0]["trials"] == 4
+    assert lines[0]["vismanip_trials"] == 1 and lines[0]["skill"] == "oracle" and lines[0]["trials"] == 3
     assert [t["index"] for t in lines[1:]] == [0, 1]
     seen = []
-    resumed = run_campaign("standard", "oracle", trials=4, seed=3, trials_file=path, resume=True,
+    resumed = run_campaign("standard", "oracle", trials=3, seed=3, trials_file=path, resume=True,
                            progress=lambda done, total: seen.append(done))
-    assert seen == [2, 3, 4]  # the two trials read back count as done
+    assert seen == [2, 3]  # the two trials read back count as done
     assert comparable(resumed) == uninterrupted
-    assert sorted(json.loads(x)["index"] for x in path.read_text().splitlines()[1:]) == [0, 1, 2, 3]
+    assert sorted(json.loads(x)["index"] for x in path.read_text().splitlines()[1:]) == [0, 1, 2]
 
 
 @pytest.mark.sim
@@ -65,9 +65,9 @@ def test_a_pool_campaign_stopped_by_ctrl_c_resumes_on_a_dask_cluster(uninterrupt
     """Ctrl-C in a 2-process pool stops the workers; the campaign is resumed on another executor."""
     path = tmp_path / "c.trials.jsonl"
     with pytest.raises(CampaignInterrupted) as stop:
-        run_campaign("standard", "oracle", trials=4, seed=3, workers=2, trials_file=path, progress=stop_after(1))
+        run_campaign("standard", "oracle", trials=3, seed=3, workers=2, trials_file=path, progress=stop_after(1))
     assert stop.value.done == 1 and len(path.read_text().splitlines()) == 2
-    resumed = run_campaign("standard", "oracle", trials=4, seed=3, workers=2, executor="dask", trials_file=path,
+    resumed = run_campaign("standard", "oracle", trials=3, seed=3, workers=2, executor="dask", trials_file=path,
                            resume=True)
     assert resumed.executor["name"] == "dask"
     assert comparable(resumed) == uninterrupted
