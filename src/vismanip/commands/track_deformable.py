@@ -1,0 +1,160 @@
+"""``vismanip track-deformable``: track the lab's dough through a recorded RGB-D sequence (issue 14).
+
+Example::
+
+    vismanip track-deformable --sequence dough-push --seed 0 --tracker fem --json push.json
+
+The sequence (:func:`vismanip.sim.deformable_scene.record_sequence`: a MuJoCo flex disc pressed
+and pushed by a finger, 640 x 480 RGB-D at 30 Hz with the lab's depth noise, the flex's true
+nodes at every frame) is simulated and rendered first; then every frame goes through the
+segmentation (:class:`vismanip.vision.deformable_segmentation.DoughSegmenter`) and the tracker:
+
+- ``fem``: :class:`vismanip.estimation.deformable_tracker.FemTracker` (lecture 000, slides
+  36-40/54; Petit, Lippiello & Siciliano): visibility, ICP (Open3D), nearest-neighbour springs,
+  co-rotational FEM by implicit Euler + CG;
+- ``rigid``: ICP only (:class:`vismanip.estimation.deformable_baselines.RigidTracker`);
+- ``cpd``: coherent point drift (pycpd; :class:`vismanip.estimation.deformable_baselines.CpdTracker`).
+
+All three start from the disc's rest shape (a TetGen mesh of their own, ``--mesh``; not the
+simulator's). The error of a frame is the issue's: the distance from each true surface node (the
+flex's boundary vertices) to the tracked surface, its median over the nodes the camera sees
+(``visible``: in front, not hidden by the dough itself or the finger) and over the others
+(``occluded``), and over the visible nodes that moved by more than 2 mm (the dent, where the
+deformation is). Printed: the medians over frames and the median tracker time per frame
+(segmentation included); the JSON has them, each frame's, the sequence's script, the command,
+seed and commit. Exit status 0 when every frame was tracked, 1 otherwise, 2 for bad arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+import numpy as np
+
+from ._text import finish_help
+
+NAME = "track-deformable"
+HELP = "track the lab's dough through a simulated RGB-D sequence (FEM tracker, CPD or rigid ICP) and score it"
+
+# (sections, max tetrahedron volume m^3) of the tracker's disc mesh (tools/deformable_speed.py's sizes)
+MESH_SIZES = {"xs": (20, 2e-6), "s": (24, 1e-6), "m": (32, 4e-7), "l": (40, 2.2e-7)}
+TRACKERS = ("fem", "cpd", "rigid")
+DEFORMED_M = 0.002  # a true surface node moved more than this is "deformed" (the dent), m
+SEQUENCES = ("dough-push",)  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
+
+log = logging.getLogger(__name__)
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Add the options of ``vismanip track-deformable`` to ``parser``."""
+    parser.add_argument("--sequence", required=True, choices=SEQUENCES, help="the lab sequence")
+    parser.add_argument("--seed", type=int, default=0, help="the sequence's seed (finger placement, direction, depth)")
+    parser.add_argument("--tracker", choices=TRACKERS, default="fem", help="the tracker")
+    parser.add_argument("--mesh", choices=tuple(MESH_SIZES), default="m", help="the tracker's mesh size (m: about 3,200 tetrahedra)")
+    parser.add_argument("--frames", type=int, default=None, metavar="N", help="track only the first N frames")
+    parser.add_argument("--json", metavar="OUT", default=None, help="write the per-frame errors and timings as JSON to OUT")
+    finish_help(parser, __doc__)
+
+
+def _make_tracker(name: str, mesh, clock):
+    from ..estimation.deformable_baselines import CpdTracker, RigidTracker
+    from ..estimation.deformable_tracker import FemTracker
+    from ..vision.pointcloud.deformable import icp_rigid_stage
+
+    if name == "fem":
+        return FemTracker(mesh, rigid_stage=icp_rigid_stage(), clock=clock)
+    if name == "rigid":
+        return RigidTracker(mesh, icp_rigid_stage(), clock=clock)
+    return CpdTracker(mesh, clock=clock)
+
+
+def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | None = None) -> dict:
+    """Track a :class:`vismanip.sim.deformable_scene.DeformableSequence` (module doc): the summary
+    and per-frame rows."""
+    from ..estimation.deformable_tracker import surface_distances
+    from ..estimation.mesh_visibility import visible_nodes
+    from ..estimation.tet_mesh import disc_tet_mesh
+    from ..vision.deformable_segmentation import DoughSegmenter, DoughSegmenterConfig
+
+    radius, thickness = seq.script["radius_m"], seq.script["thickness_m"]
+    sections, vmax = MESH_SIZES[mesh_size]
+    mesh = disc_tet_mesh(radius_m=radius, thickness_m=thickness, centre_m=(0.0, 0.0, float(seq.mesh.nodes[:, 2].min())),
+                         sections=sections, max_volume_m3=vmax)
+    tracker = _make_tracker(tracker_name, mesh, time.thread_time)
+    segmenter = DoughSegmenter(DoughSegmenterConfig(stride=4))
+    s_true = seq.mesh.surface_nodes
+    n = len(seq.t_s) if frames is None else min(int(frames), len(seq.t_s))
+    rows, ok_all = [], True
+    for k in range(n):
+        rgb, depth = seq.rgb[k], seq.depth_m[k].astype(np.float64)
+        w0, c0 = time.perf_counter(), time.thread_time()
+        seg = segmenter.segment(rgb, depth, seq.camera, seq.T_world_cam)
+        c1 = time.thread_time()
+        step = tracker.track(seg.cloud_world, seq.camera, seq.T_world_cam, depth) if seg.success else None
+        w2, c2 = time.perf_counter(), time.thread_time()
+        ok = seg.success and step is not None and step.success
+        ok_all &= ok
+        x_true = seq.x_true[k]
+        vis = visible_nodes(x_true, seq.mesh.faces, seq.T_world_cam, seq.camera, measured_depth_m=depth)[s_true]
+        x_tracked = step.x if step is not None else tracker.x
+        d = surface_distances(x_true[s_true], x_tracked, mesh.faces)
+        moved = np.linalg.norm(x_true[s_true] - seq.mesh.nodes[s_true], axis=1) > DEFORMED_M
+        rows.append({
+            "index": k, "t_s": float(seq.t_s[k]), "success": bool(ok),
+            "reason": seg.reason if not seg.success else (step.reason if step is not None else ""),
+            "visible_error_m": float(np.median(d[vis])) if vis.any() else None,
+            "occluded_error_m": float(np.median(d[~vis])) if (~vis).any() else None,
+            "max_error_m": float(d.max()), "n_visible_true": int(vis.sum()), "n_cloud": int(len(seg.cloud_world)),
+            "deformed_visible_error_m": float(np.median(d[moved & vis])) if (moved & vis).any() else None,
+            "n_deformed": int(moved.sum()),
+            "tracker_cpu_ms": (c2 - c0) * 1e3, "tracker_wall_ms": (w2 - w0) * 1e3, "segmentation_cpu_ms": (c1 - c0) * 1e3,
+            "stage_cpu_ms": {k2: v * 1e3 for k2, v in step.timings_s.items()} if step is not None else {},
+            "max_true_displacement_m": float(np.linalg.norm(x_true[s_true] - seq.mesh.nodes[s_true], axis=1).max()),
+        })
+    vis_e = [r["visible_error_m"] for r in rows if r["visible_error_m"] is not None]
+    occ_e = [r["occluded_error_m"] for r in rows if r["occluded_error_m"] is not None]
+    def_e = [r["deformed_visible_error_m"] for r in rows if r["deformed_visible_error_m"] is not None]
+    timed = rows[1:] or rows  # the first frame warms caches and compiles
+    return {
+        "sequence": seq.name, "seed": seq.seed, "tracker": tracker_name, "mesh": mesh_size, "n_tets": mesh.n_tets,
+        "n_nodes": mesh.n_nodes, "frames": n, "all_tracked": bool(ok_all),
+        "median_visible_error_m": float(np.median(vis_e)) if vis_e else None,
+        "median_occluded_error_m": float(np.median(occ_e)) if occ_e else None,
+        "max_frame_visible_error_m": float(np.max(vis_e)) if vis_e else None,
+        "tracker_ms_per_frame": float(np.median([r["tracker_cpu_ms"] for r in timed])),
+        "tracker_wall_ms_per_frame": float(np.median([r["tracker_wall_ms"] for r in timed])),
+        "median_deformed_visible_error_m": float(np.median(def_e)) if def_e else None,
+        "frames_with_deformation": len(def_e),
+        "max_true_displacement_m": float(max(r["max_true_displacement_m"] for r in rows)),
+        "script": seq.script, "per_frame": rows,
+    }
+
+
+def _mm(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.2f} mm"
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..sim.deformable_scene import record_sequence
+    from ._common import console, provenance, write_json
+
+    if args.frames is not None and args.frames < 1:
+        raise ValueError(f"--frames: expected an integer >= 1, got {args.frames!r}")
+    t0 = time.perf_counter()
+    seq = record_sequence(args.sequence, args.seed)
+    log.info("recorded %s (seed %d): %d frames in %.1f s", args.sequence, args.seed, len(seq.t_s), time.perf_counter() - t0)
+    out = track_sequence(seq, args.tracker, args.mesh, args.frames)
+    console.print(f"{args.sequence} seed {args.seed}, tracker {args.tracker} ({out['n_tets']} tetrahedra), {out['frames']} frames: "
+                  f"median error visible {out['median_visible_error_m'] * 1e3:.2f} mm, occluded "
+                  f"{out['median_occluded_error_m'] * 1e3:.2f} mm (largest frame median, visible: "
+                  f"{out['max_frame_visible_error_m'] * 1e3:.2f} mm); on the visible nodes moved by more than "
+                  f"{DEFORMED_M * 1e3:.0f} mm ({out['frames_with_deformation']} frames): "
+                  f"{_mm(out['median_deformed_visible_error_m'])}; the true surface moved up to "
+                  f"{out['max_true_displacement_m'] * 1e3:.1f} mm; "
+                  f"{out['tracker_ms_per_frame']:.1f} ms a frame (CPU), {out['tracker_wall_ms_per_frame']:.1f} ms (wall)")
+    if args.json:
+        write_json(args.json, provenance() | out)
+        console.print(f"wrote {args.json}")
+    return 0 if out["all_tracked"] else 1

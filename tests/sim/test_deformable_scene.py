@@ -1,0 +1,66 @@
+"""The lab's dough sequence (issue 14): a MuJoCo flex disc under a finger, rendered RGB-D with the
+truth recorded, and ``vismanip track-deformable``'s scoring of the FEM tracker and the rigid
+baseline on it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vismanip.sim.deformable_scene import SEQUENCES, DoughSceneConfig, record_sequence
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture(scope="module")
+def short_push():
+    # 0.9 s: the finger settles, comes down and has just pressed in (320 x 240 to save time)
+    cfg = DoughSceneConfig(width=320, height=240)
+    return record_sequence("dough-push", 3, cfg, duration_s=0.9)
+
+
+def test_the_recorded_sequence_has_frames_truth_and_a_dent(short_push):
+    seq = short_push
+    n = len(seq.t_s)
+    assert n == 28 and np.allclose(np.diff(seq.t_s), 1 / 30, atol=1e-3)  # 30 Hz on 1 ms steps
+    assert seq.rgb.shape == (n, 240, 320, 3) and seq.depth_m.shape == (n, 240, 320)
+    assert seq.x_true.shape == (n, seq.mesh.n_nodes, 3)
+    np.testing.assert_allclose(seq.x_true[0], seq.mesh.nodes, atol=1e-9)  # frame 0 is the rest shape
+    dent = np.linalg.norm(seq.x_true[-1] - seq.mesh.nodes, axis=1)
+    assert dent.max() > 0.003 and np.median(dent) < 0.002  # a local dent, the rest of the disc stays
+    # the finger is above the dent's deepest node and in contact with the dough
+    deepest = seq.x_true[-1][np.argmax(dent)]
+    assert np.linalg.norm(deepest[:2] - seq.finger_m[-1][:2]) < 0.03
+    # the camera sees the dough at the depth of its true top surface (the lab's depth noise on top)
+    from vismanip.estimation.mesh_visibility import project_points
+
+    top = seq.mesh.nodes[:, 2] > seq.mesh.nodes[:, 2].max() - 1e-6
+    uv, z = project_points(seq.x_true[0][top], seq.T_world_cam, seq.camera)
+    u, v = np.rint(uv).astype(int).T
+    assert np.nanmedian(np.abs(seq.depth_m[0][v, u] - z)) < 0.003
+
+
+def test_unknown_sequence_is_refused():
+    with pytest.raises(ValueError, match="sequence: expected one of"):
+        record_sequence("dough-fold", 0)
+
+
+def test_track_deformable_scores_fem_ahead_of_rigid_on_the_dent(short_push):
+    from vismanip.commands.track_deformable import SEQUENCES as CLI_SEQUENCES
+    from vismanip.commands.track_deformable import track_sequence
+
+    assert CLI_SEQUENCES == SEQUENCES
+    fem = track_sequence(short_push, "fem", mesh_size="s")
+    rigid = track_sequence(short_push, "rigid", mesh_size="s")
+    for out in (fem, rigid):
+        assert out["all_tracked"] and out["frames"] == 28
+        assert out["median_visible_error_m"] < 0.005  # the issue's bound
+    assert fem["frames_with_deformation"] > 0
+    assert fem["median_deformed_visible_error_m"] < rigid["median_deformed_visible_error_m"]
+
+
+def test_the_command_is_registered():
+    from vismanip.cli import build_parser
+
+    args = build_parser().parse_args(["track-deformable", "--sequence", "dough-push", "--seed", "2", "--tracker", "cpd"])
+    assert (args.sequence, args.seed, args.tracker, args.mesh) == ("dough-push", 2, "cpd", "m")
