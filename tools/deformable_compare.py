@@ -1,0 +1,77 @@
+"""The FEM tracker against its baselines (CPD, rigid ICP) on the lab's deformable sequences
+(issue 14): each sequence is recorded once per seed and tracked by all three, as
+``vismanip track-deformable --sequence NAME --seed S --tracker T`` does (its ``track_sequence``).
+
+    MUJOCO_GL=egl python tools/deformable_compare.py --sequence dough-push --seeds 0 1 \\
+        --json docs/results/issue14_dough_push.json
+
+Prints one row per (seed, tracker): the median error over frames of the visible and the occluded
+true surface nodes and of the visible nodes in the dent (moved > 2 mm), and the median tracker
+time a frame (CPU time of the thread, segmentation included); then the medians over seeds. The
+JSON holds the rows (without the per-frame lists), the command, the seeds and the commit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import numpy as np
+
+KEYS = ("median_visible_error_m", "median_occluded_error_m", "median_deformed_visible_error_m", "tracker_ms_per_frame")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--sequence", default="dough-push")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--trackers", nargs="+", default=["fem", "cpd", "rigid"])
+    ap.add_argument("--mesh", default="m")
+    ap.add_argument("--json", type=Path, default=None)
+    args = ap.parse_args(argv)
+
+    from vismanip.commands._common import git_commit
+    from vismanip.commands.track_deformable import track_sequence
+    from vismanip.sim.deformable_scene import record_sequence
+
+    rows = []
+    print(f"{'seed':>4} {'tracker':>7} {'frames':>6} {'visible mm':>10} {'occluded mm':>11} {'dent mm':>8} {'ms/frame':>8}")
+    for seed in args.seeds:
+        t0 = time.perf_counter()
+        seq = record_sequence(args.sequence, seed)
+        print(f"# {args.sequence} seed {seed}: {len(seq.t_s)} frames recorded in {time.perf_counter() - t0:.0f} s", flush=True)
+        for tracker in args.trackers:
+            out = track_sequence(seq, tracker, args.mesh)
+            row = {k: v for k, v in out.items() if k not in ("per_frame", "script")} | {"motion": seq.script["motion"]}
+            rows.append(row)
+            print(f"{seed:>4} {tracker:>7} {out['frames']:>6} {out['median_visible_error_m'] * 1e3:10.2f} "
+                  f"{out['median_occluded_error_m'] * 1e3:11.2f} {(out['median_deformed_visible_error_m'] or np.nan) * 1e3:8.2f} "
+                  f"{out['tracker_ms_per_frame']:8.1f}", flush=True)
+    summary = {}
+    for tracker in args.trackers:
+        mine = [r for r in rows if r["tracker"] == tracker]
+        summary[tracker] = {k: float(np.median([r[k] for r in mine if r[k] is not None])) for k in KEYS}
+        s = summary[tracker]
+        print(f"{'all':>4} {tracker:>7} {'':>6} {s[KEYS[0]] * 1e3:10.2f} {s[KEYS[1]] * 1e3:11.2f} {s[KEYS[2]] * 1e3:8.2f} {s[KEYS[3]]:8.1f}")
+    print("errors: true surface node to tracked surface, median over nodes then frames (then seeds); "
+          "dent: visible nodes moved > 2 mm; ms/frame: CPU time of the thread, segmentation included")
+    if args.json:
+        out = {"command": "python tools/deformable_compare.py " + shlex.join(sys.argv[1:] if argv is None else argv),
+               "seeds": args.seeds, "commit": git_commit(short=False),
+               "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "sequence": args.sequence,
+               "mesh": args.mesh, "summary_median_over_seeds": summary, "runs": rows}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(out, indent=1) + "\n")
+        print(f"wrote {args.json}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
