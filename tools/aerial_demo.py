@@ -35,15 +35,15 @@ def main() -> None:
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     world = AerialWorld()
-    world.reset((-1.0, 0.0, 1.45), yaw=0.0, q_arm=Q_ARM_DOWN)
+    world.place((-1.0, 0.0, 1.45), yaw=0.0, q_arm=Q_ARM_DOWN)
     world.run(1.0)
     _save(world, out, "0_hover")
-    world.command((0.3, 0.0, -0.05), 0.0)  # approach the bar
+    world.set_references((0.3, 0.0, -0.05), 0.0)  # approach the bar
     world.run(2.0)
-    world.command(np.zeros(3), 0.0)
+    world.set_references(np.zeros(3), 0.0)
     world.run(1.0)
     _save(world, out, "1_near")
-    world.command(np.zeros(3), 0.0, q_arm=(0.3, 0.4, 0.3, -1.2), gripper=0.3)  # move the arm
+    world.set_references(np.zeros(3), 0.0, q_arm=(0.3, 0.4, 0.3, -1.2), gripper=0.3)  # move the arm
     world.run(1.5)
     _save(world, out, "2_arm")
     world.close()

@@ -35,6 +35,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = [
     "ArmState",
     "BallInfo",
+    "BaseCommand",
+    "BaseState",
     "CameraInfo",
     "Frame",
     "HandState",
@@ -89,15 +91,41 @@ class HandState:
 
 
 @dataclass(frozen=True)
+class BaseState:
+    """What a floating base (a multirotor carrying the arm) measures of itself: its IMU and
+    attitude filter. ``R_world_body`` (3, 3) is the attitude (world z up, heading included, as
+    an attitude filter with a magnetometer gives it), ``omega_body`` (3,) the angular rate in
+    the body frame, rad/s. The position is not measured (no GPS, no motion capture): a skill
+    on a floating base sees the world through its cameras only."""
+
+    R_world_body: np.ndarray
+    omega_body: np.ndarray
+
+
+@dataclass(frozen=True)
 class ArmState:
     """Measured joint state at time ``t_s``: positions ``q`` (rad or m) and velocities ``qd``;
-    ``hand`` is the hand's measurements where the arm carries one (None otherwise)."""
+    ``hand`` is the hand's measurements where the arm carries one (None otherwise); ``base``
+    what a floating base measures of itself (None for an arm on a fixed base)."""
 
     t_s: float
     q: np.ndarray
     qd: np.ndarray
     gripper: float | None = None
     hand: HandState | None = None
+    base: BaseState | None = None
+
+
+@dataclass(frozen=True)
+class BaseCommand:
+    """The references a floating base's autopilot takes (papers/000, "Aerial Visual
+    Manipulation": the controlled part of the vehicle's motion). ``v_world`` (3,) is the
+    vehicle's velocity, m/s, in the world-aligned frame (z up; the skill rotates its body-frame
+    velocity with the measured attitude), ``yaw_rate`` (rad/s) its heading rate about the world
+    z. Roll and pitch are the autopilot's: an underactuated vehicle tilts to accelerate."""
+
+    v_world: np.ndarray
+    yaw_rate: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -110,7 +138,9 @@ class JointCommand:
     is the opening (1 open). ``torque`` (N m) is a direct joint-torque command for
     torque-controlled skills (LQR); it bypasses the motion limits but not the torque limits.
     ``grip_force_n`` asks a force-controlled hand to grasp: close until its load cells measure
-    this force per finger (N), then hold it (it overrides ``gripper``).
+    this force per finger (N), then hold it (it overrides ``gripper``). ``base`` is the
+    reference of a floating base's autopilot (:class:`BaseCommand`); None on a floating base
+    means "hover where you are" (zero velocity).
     All None means "hold": decelerate to rest.
     """
 
@@ -119,6 +149,7 @@ class JointCommand:
     gripper: float | None = None
     torque: np.ndarray | None = None
     grip_force_n: float | None = None
+    base: BaseCommand | None = None
 
     @staticmethod
     def hold() -> JointCommand:
@@ -132,8 +163,9 @@ class CameraInfo:
     Attributes
     ----------
     name : camera name, as in :attr:`Frame.camera_name`.
-    mount : "hand" (moves with the end effector), "world" (fixed) or "link1" (turns with the
-        arm's first joint: the panoramic camera of papers/001 Sec. II.A).
+    mount : "hand" (moves with the end effector), "world" (fixed), "link1" (turns with the
+        arm's first joint: the panoramic camera of papers/001 Sec. II.A) or "vehicle" (fixed
+        to a floating base's body: the onboard camera of an aerial manipulator).
     camera : intrinsics as the skill believes them (may be rough for uncalibrated setups).
     rate_hz : nominal frame rate, Hz.
     T_ee_cam : (4, 4) pose of the optical frame in the end-effector frame (hand cameras, from
@@ -145,16 +177,19 @@ class CameraInfo:
     T_link1_cam : (4, 4) pose of a link1-mounted camera's frame (``pano`` for a panorama) in the
         arm's first link frame (from calibration; world pose = ``T_world_base @
         link_frames(robot, q)[0] @ T_link1_cam``); None otherwise.
+    T_body_cam : (4, 4) pose of a vehicle-mounted camera's optical frame in the vehicle's body
+        frame (from calibration); None otherwise.
     """
 
     name: str
-    mount: Literal["hand", "world", "link1"]
+    mount: Literal["hand", "world", "link1", "vehicle"]
     camera: PinholeCamera
     rate_hz: float
     T_ee_cam: np.ndarray | None = None
     T_world_cam: np.ndarray | None = None
     panorama: Any = None
     T_link1_cam: np.ndarray | None = None
+    T_body_cam: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

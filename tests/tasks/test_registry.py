@@ -105,7 +105,7 @@ def test_the_outcome_says_how_far_it_moved():
 
 
 def test_an_unknown_kind_lists_the_known_ones():
-    with pytest.raises(ConfigError, match=r"task: expected one of \['catch', 'grasp', 'intercept', 'stereo-catch', 'toss'"):
+    with pytest.raises(ConfigError, match=r"task: expected one of \['aerial-bar', 'catch', 'grasp', 'intercept', 'stereo-catch', 'toss'"):
         get_task_kind("no-such-kind")
     with pytest.raises(ConfigError, match="task: expected one of"):
         dataclasses.replace(load_scenario("standard"), task="no-such-kind")

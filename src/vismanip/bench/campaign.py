@@ -97,6 +97,12 @@ def build_world(scenario: Scenario, seed: int = 0, calibration: LabCalibration |
 
 
 def _new_world(scenario: Scenario) -> World:
+    own = task_kind(scenario).make_world(scenario)  # a kind with a lab of its own (the aerial lab)
+    if own is not None:
+        if scenario.calibration != "exact":
+            raise ValueError(f"calibration: the {scenario.task} lab has no calibration procedure yet; "
+                             f"use calibration = 'exact', got {scenario.calibration!r}")
+        return own
     robot = get_robot(scenario.robot.name)
     parts = SceneParts(
         robot=robot,
@@ -185,7 +191,8 @@ def run_trial(
     task, rng = _trial_task(scenario, index, seed)
     world = world or build_world(scenario, seed)
     ep = _episode(scenario, skill_name, task, rng, world, record, skill_options, observer_rate_hz, skill)
-    metrics = {k: v for k, v in ep.metrics.items() if k != "truth"}
+    # "truth" and "series" (time series for one episode's plots) stay out of campaign files
+    metrics = {k: v for k, v in ep.metrics.items() if k not in ("truth", "series")}
     metrics.update(kind.trial_metrics(scenario, ep))
     tr = TrialResult(
         index=index,

@@ -50,6 +50,7 @@ The Jacobians with respect to the points' own image velocities, ``d s / d xy`` (
 
 from __future__ import annotations
 
+from functools import lru_cache
 from math import comb, factorial
 
 import numpy as np
@@ -133,12 +134,18 @@ def moment_coefficients(p: int, q: int) -> np.ndarray:
            [1.],
            [1.]])
     """
-    p, q = _check_order("p", p), _check_order("q", q)
+    return _coefficients(_check_order("p", p), _check_order("q", q)).copy()
+
+
+@lru_cache(maxsize=None)
+def _coefficients(p: int, q: int) -> np.ndarray:
+    """:func:`moment_coefficients`, computed once per order (read-only)."""
     den = (p + 1) * factorial(p + q + 2)
     a = np.empty((p + 2, q + 1))
     for k in range(p + 2):
         for j in range(q + 1):
             a[k, j] = comb(p + 1, k) * comb(q, j) * factorial(k + j) * factorial(p + q + 1 - k - j) / den
+    a.flags.writeable = False
     return a
 
 
@@ -167,7 +174,7 @@ def _edge_sigma(xy: np.ndarray, p: int, q: int) -> tuple[np.ndarray, ...]:
     with respect to ``x_i, x_{i-1}, y_i, y_{i-1}``, each (N,), and ``y_i - y_{i-1}`` (N,)."""
     x1, y1 = xy[:, 0], xy[:, 1]  # vertex i
     x0, y0 = np.roll(x1, 1), np.roll(y1, 1)  # vertex i-1
-    a = moment_coefficients(p, q)
+    a = _coefficients(p, q)
     X1, X0, Y1, Y0 = _powers(x1, p + 1), _powers(x0, p + 1), _powers(y1, q), _powers(y0, q)
     k = np.arange(p + 2)[:, None]
     j = np.arange(q + 1)[:, None]
@@ -326,19 +333,32 @@ def _centred_and_grad(xy: np.ndarray, order: int, grad: bool = True) -> tuple[di
     ``d mu / d xy = G - (sum_i G_x_i) d x_g / d xy - (sum_i G_y_i) d y_g / d xy`` where ``G``
     is ``d m_pq / d xy`` at the centred vertices. ``grad=False`` skips them (zeros)."""
     xy, sgn = _oriented(xy)
-    m = {pq: sgn * polygon_moment(xy, *pq) for pq in [(0, 0), (1, 0), (0, 1)]}
-    jac = moment_jacobian_xy if grad else (lambda v, p, q: np.zeros((1, v.size)))
-    dm = {pq: sgn * jac(xy, *pq)[0] for pq in m}
+    m, dm = {}, {}
+    for pq in [(0, 0), (1, 0), (0, 1)]:
+        v, dv = _moment_and_gradient(xy, *pq)
+        m[pq], dm[pq] = sgn * v, sgn * dv
     g = np.array([m[1, 0], m[0, 1]]) / m[0, 0]
     dg = np.vstack([(dm[1, 0] - g[0] * dm[0, 0]) / m[0, 0], (dm[0, 1] - g[1] * dm[0, 0]) / m[0, 0]])
     c = xy - g
     mu, dmu = {}, {}
     for p in range(order + 1):
         for q in range(order + 1 - p):
-            G = sgn * jac(c, p, q)[0]
-            mu[p, q] = sgn * polygon_moment(c, p, q)
-            dmu[p, q] = G - G[0::2].sum() * dg[0] - G[1::2].sum() * dg[1]
+            v, G = _moment_and_gradient(c, p, q)
+            mu[p, q], G = sgn * v, sgn * G
+            dmu[p, q] = G - G[0::2].sum() * dg[0] - G[1::2].sum() * dg[1] if grad else np.zeros(xy.size)
     return mu, dmu, g, dg
+
+
+def _moment_and_gradient(xy: np.ndarray, p: int, q: int) -> tuple[float, np.ndarray]:
+    """``m_pq`` and ``d m_pq / d xy`` (2N,) from one pass over the edges: the slide's sum with
+    the identity as the points' Jacobian (as :func:`moment_jacobian_xy`), written out. Vertex
+    i enters edge i (as its end: ``dy_i = y_i - y_{i-1}``) and edge i+1 (as its start)."""
+    sigma, ds_dx1, ds_dx0, ds_dy1, ds_dy0, dy = _edge_sigma(xy, p, q)
+    dy_next, sigma_next = np.roll(dy, -1), np.roll(sigma, -1)
+    grad = np.empty(xy.size)
+    grad[0::2] = dy * ds_dx1 + dy_next * np.roll(ds_dx0, -1)
+    grad[1::2] = sigma - sigma_next + dy * ds_dy1 + dy_next * np.roll(ds_dy0, -1)
+    return float(dy @ sigma), grad
 
 
 def centred_moments(xy: np.ndarray, order: int) -> np.ndarray:

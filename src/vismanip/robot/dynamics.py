@@ -54,6 +54,7 @@ from .spec import RobotSpec
 
 __all__ = [
     "JointAttributes",
+    "center_of_mass",
     "com_jacobians",
     "mass_matrix",
     "mass_matrix_derivatives",
@@ -254,6 +255,25 @@ def com_jacobians(spec: RobotSpec, q: np.ndarray) -> tuple[np.ndarray, np.ndarra
         to its angular velocity (rad/s), both in the base frame.
     """
     return _com_jacobians(_kin(spec, q))
+
+
+def center_of_mass(spec: RobotSpec, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The moving links' centre of mass and its Jacobian, base frame.
+
+    Returns
+    -------
+    c : (3,) ``sum_i m_i c_i / sum_i m_i``, m.
+    J : (3, n) ``sum_i m_i Jv_i / sum_i m_i``: ``c' = J qd`` (m/s).
+
+    >>> from vismanip.robot.models import get_robot
+    >>> c, J = center_of_mass(get_robot("openmanipulator-x"), np.zeros(4))
+    >>> c.shape, J.shape, bool(abs(J[2, 0]) < 1e-12)  # the waist turns the CoM about z only
+    ((3,), (3, 4), True)
+    """
+    k = _kin(spec, q)
+    Jv, _ = _com_jacobians(k)
+    w = k.m / k.m.sum()
+    return w @ k.c, np.einsum("i,iab->ab", w, Jv)
 
 
 def mass_matrix(spec: RobotSpec, q: np.ndarray, drive: JointAttributes | None = None) -> np.ndarray:

@@ -23,15 +23,19 @@ Wind: :class:`GustModel` (see :class:`~vismanip.sim.aerial_scene.WindConfig`) ap
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from ..camera.pinhole import PinholeCamera
-from ..runtime import ArmState
+from ..robot.dynamics import center_of_mass
+from ..runtime import ArmState, BaseState, JointCommand, SkillContext
 from ..spatial import R_to_quat_wxyz, make_T, quat_wxyz_to_R
 from ..types import as_vector
+from .camera import SimCamera
+from .config import CameraConfig
 from .aerial_scene import (
     AerialConfig,
     AerialModel,
@@ -44,7 +48,7 @@ from .aerial_scene import (
 from .quadrotor import AutopilotGains, GeometricAutopilot, QuadrotorConfig, mix
 from .render import Renderer
 
-__all__ = ["AerialWorld", "ImuState", "GustModel", "AerialConfig", "ArmConfig", "BarConfig", "WindConfig",
+__all__ = ["AerialWorld", "AerialCommandCounts", "ImuState", "GustModel", "AerialConfig", "ArmConfig", "BarConfig", "WindConfig",
            "MountedCamera", "QuadrotorConfig", "AutopilotGains", "ARM_JOINTS", "ROTOR_ACTUATORS", "Q_ARM_DOWN"]
 
 ARM_JOINTS = ("joint1", "joint2", "joint3", "joint4")
@@ -63,6 +67,20 @@ class ImuState:
     quat_wxyz: np.ndarray
     R_world_body: np.ndarray
     omega_body: np.ndarray
+
+
+@dataclass
+class AerialCommandCounts:
+    """What the lab's limits did to the skill's commands (the runner's ``command_counts``):
+    ``periods_clipped`` control periods whose joint rates exceeded the servos' speed (clipped to
+    it), ``range_steps`` physics steps at which a servo set-point was held at its joint range
+    (less the margin)."""
+
+    periods_clipped: int = 0
+    range_steps: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return {"periods_clipped": self.periods_clipped, "range_steps": self.range_steps}
 
 
 class GustModel:
@@ -109,7 +127,8 @@ class AerialWorld:
     world.run(1.0); world.T_world_vehicle()`` (needs MuJoCo; tests/sim/test_aerial.py).
     """
 
-    def __init__(self, config: AerialConfig | None = None, seed: int = 0) -> None:
+    def __init__(self, config: AerialConfig | None = None, seed: int = 0,
+                 cameras: Sequence[CameraConfig] = (), servo_rate_hz: float = 100.0) -> None:
         self.scene: AerialModel = build_aerial_model(config)
         self.config = self.scene.config
         self.model = self.scene.model
@@ -130,22 +149,61 @@ class AerialWorld:
         self._servos = np.array([_id(m, A, f"servo_{n}") for n in ARM_JOINTS])
         self._gripper = _id(m, A, "gripper")
         self._ee_site = _id(m, mujoco.mjtObj.mjOBJ_SITE, "ee")
+        self._finger_bodies = {_id(m, B, f"gripper_{side}_finger"): side for side in ("left", "right")}
         vb = {self.vehicle_body} | {_id(m, B, f"rotor{i}") for i in range(4)}
         self._vehicle_geoms = {g for g in range(m.ngeom) if m.geom_bodyid[g] in vb}
         self.q_min = np.array([j.q_min for j in self.robot.joints])
         self.q_max = np.array([j.q_max for j in self.robot.joints])
         self.qd_max = np.array([j.qd_max for j in self.robot.joints])
         self._ctrl_every = int(round(1.0 / (self.config.control_rate_hz * self.config.timestep_s)))
+        self.dt = self.config.timestep_s
+        ratio = 1.0 / (float(servo_rate_hz) * self.dt)
+        if not (abs(ratio - round(ratio)) < 1e-6 and round(ratio) >= 1):
+            raise ValueError(f"servo_rate_hz: expected 1 / (k timestep_s) for a whole k >= 1 "
+                             f"(timestep_s = {self.dt}), got {servo_rate_hz!r}")
+        self.steps_per_control = int(round(ratio))
+        self.observer_size = (640, 480)
+        self.ball_body = self.tool_site = -1  # nothing of the fixed-base lab's recording applies
+        self.cameras: dict[str, SimCamera] = {c.name: self._sim_camera(c) for c in cameras}
         self._renderer: Renderer | None = None
         self._seed = seed
-        self.reset((0.0, -1.0, 1.5))
+        self.place((0.0, -1.0, 1.5))
+
+    def _sim_camera(self, cfg: CameraConfig) -> SimCamera:
+        """The lab's camera model (latency, noise, drops, exposure: :mod:`vismanip.sim.camera`)
+        on the onboard ("vehicle" mount) or the hand ("hand" mount) camera of the model."""
+        mounted = {"onboard": (self.config.onboard, "vehicle"), "hand": (self.config.hand, "hand")}
+        if cfg.name not in mounted:
+            raise ValueError(f"aerial camera: expected a camera named 'onboard' or 'hand', got {cfg.name!r}")
+        cam, mount = mounted[cfg.name]
+        if cfg.mount != mount:
+            raise ValueError(f"camera {cfg.name}.mount: the aerial lab's {cfg.name} camera is on the "
+                             f"{mount} mount, got {cfg.mount!r}")
+        if (cfg.width, cfg.height) != (cam.width, cam.height) or abs(cfg.fovy_deg - cam.fovy_deg) > 1e-9:
+            raise ValueError(f"camera {cfg.name}: expected the model's {cam.width} x {cam.height} px and "
+                             f"{cam.fovy_deg} deg, got {cfg.width} x {cfg.height} px and {cfg.fovy_deg} deg")
+        if cfg.depth or cfg.kind != "pinhole":
+            raise ValueError(f"camera {cfg.name}: the aerial lab's cameras are RGB pinhole cameras (depth = false)")
+        if mount == "vehicle":
+            return SimCamera(cfg, self.dt, T_body_cam=self.scene.T_body_onboard)
+        return SimCamera(cfg, self.dt, T_ee_cam=self.scene.T_ee_hand)
 
     # ------------------------------------------------------------------ reset and commands
-    def reset(self, position_m, yaw: float = 0.0, q_arm=None, gripper: float = 1.0, seed: int | None = None) -> None:
+    def reset(self, q0: np.ndarray | None = None, rng: np.random.Generator | None = None) -> None:
+        """The runner's reset (:func:`vismanip.sim.runner.run_episode`): the default start pose
+        with the arm at ``q0`` (default ``Q_ARM_DOWN``) and each camera's noise and drops drawn
+        from ``rng``. The episode's task then :meth:`place` s the vehicle where its trial says."""
+        self.place((0.0, -1.0, 1.5), q_arm=q0)
+        rng = rng or np.random.default_rng(0)
+        for cam in self.cameras.values():
+            cam.reset(np.random.default_rng(rng.integers(2**63)))
+
+    def place(self, position_m, yaw: float = 0.0, q_arm=None, gripper: float = 1.0, seed: int | None = None,
+              wind: WindConfig | None = None) -> None:
         """Put the vehicle at ``position_m`` (3,) (world, m; the body origin) level with heading
         ``yaw`` (rad), at rest and hovering; the arm at ``q_arm`` (4,) (rad; default
         ``Q_ARM_DOWN``), the gripper at ``gripper`` (0 closed .. 1 open); the bar resting in its
-        cradles. The autopilot holds this pose until commanded otherwise; its attitude
+        cradles; the wind ``wind`` (default: the configuration's) with gusts drawn from ``seed``. The autopilot holds this pose until commanded otherwise; its attitude
         integral starts trimmed for the arm's weight (as after a while of hovering)."""
         m, d = self.model, self.data
         p = as_vector("position_m", position_m, 3)
@@ -170,10 +228,11 @@ class AerialWorld:
         d.ctrl[self._servos] = self.q_ref
         self._qd_cmd = np.zeros(4)
         self._q_target: np.ndarray | None = None
-        self.wind = GustModel(self.config.wind, self.config.timestep_s, np.random.default_rng(self._seed if seed is None else seed))
+        self.wind = GustModel(wind or self.config.wind, self.config.timestep_s,
+                              np.random.default_rng(self._seed if seed is None else seed))
         self.steps = 0
         self.saturated_steps = 0
-        self.clipped_arm_commands = 0
+        self.command_counts = AerialCommandCounts()
         mujoco.mj_forward(m, d)
 
     def _make_autopilot(self) -> None:
@@ -194,8 +253,37 @@ class AerialWorld:
             j = _id(self.model, mujoco.mjtObj.mjOBJ_JOINT, name)
             self.data.qpos[self.model.jnt_qposadr[j]] = lo + g * (hi - lo)
 
-    def command(self, v_ref, yaw_rate_ref: float = 0.0, qd_arm=None, q_arm=None, gripper: float | None = None) -> None:
-        """The skill's command, held until the next one.
+    def command(self, cmd: JointCommand) -> bool:
+        """The runner's command (a :class:`~vismanip.runtime.JointCommand`), held until the next
+        one: ``base`` to the autopilot (None: hover, zero velocity), ``qd`` or ``q`` to the arm's
+        servos (not both; none: hold the joints), ``gripper`` (0 closed .. 1 open). Returns True
+        when the joint rates were clipped to the servos' speed."""
+        if cmd.torque is not None or cmd.grip_force_n is not None:
+            raise ValueError("JointCommand: the aerial lab's arm takes q or qd and a gripper opening "
+                             "(no torque, no grip force)")
+        for name in ("q", "qd"):
+            v = getattr(cmd, name)
+            if v is not None and (np.shape(v) != (4,) or not np.all(np.isfinite(v))):
+                raise ValueError(f"JointCommand.{name}: expected 4 finite values, got {v!r}")
+        if cmd.gripper is not None and not 0.0 <= cmd.gripper <= 1.0:
+            raise ValueError(f"JointCommand.gripper: expected an opening in [0, 1], got {cmd.gripper!r}")
+        v_ref, yaw_rate = np.zeros(3), 0.0
+        if cmd.base is not None:
+            v_ref, yaw_rate = np.asarray(cmd.base.v_world, dtype=float), float(cmd.base.yaw_rate)
+            if v_ref.shape != (3,) or not np.all(np.isfinite(v_ref)) or not math.isfinite(yaw_rate):
+                raise ValueError(f"BaseCommand: expected a finite (3,) velocity and yaw rate, got "
+                                 f"{cmd.base.v_world!r}, {cmd.base.yaw_rate!r}")
+        if cmd.q is not None and cmd.qd is not None:
+            raise ValueError("JointCommand: the aerial lab's servos take q or qd, not both")
+        before = self.command_counts.periods_clipped
+        if cmd.q is not None:
+            self.set_references(v_ref, yaw_rate, q_arm=cmd.q, gripper=cmd.gripper)
+        else:  # no joint command: the joints hold where their set-points are
+            self.set_references(v_ref, yaw_rate, qd_arm=np.zeros(4) if cmd.qd is None else cmd.qd, gripper=cmd.gripper)
+        return self.command_counts.periods_clipped > before
+
+    def set_references(self, v_ref, yaw_rate_ref: float = 0.0, qd_arm=None, q_arm=None, gripper: float | None = None) -> None:
+        """The references, held until the next ones.
 
         Parameters
         ----------
@@ -210,7 +298,7 @@ class AerialWorld:
             raise ValueError("command: give qd_arm or q_arm, not both")
         if qd_arm is not None:
             qd = as_vector("qd_arm", qd_arm, 4)
-            self.clipped_arm_commands += int(np.any(np.abs(qd) > self.qd_max))
+            self.command_counts.periods_clipped += int(np.any(np.abs(qd) > self.qd_max))
             self._qd_cmd, self._q_target = np.clip(qd, -self.qd_max, self.qd_max), None
         elif q_arm is not None:
             self._q_target, self._qd_cmd = as_vector("q_arm", q_arm, 4).copy(), np.zeros(4)
@@ -233,10 +321,14 @@ class AerialWorld:
                 step = np.clip(self._q_target - self.q_ref, -self.qd_max * dt, self.qd_max * dt)
             else:
                 step = self._qd_cmd * dt
-            self.q_ref = np.clip(self.q_ref + step, self.q_min + margin, self.q_max - margin)
+            target = self.q_ref + step
+            self.q_ref = np.clip(target, self.q_min + margin, self.q_max - margin)
+            self.command_counts.range_steps += int(np.any(self.q_ref != target))
             d.ctrl[self._servos] = self.q_ref
             d.xfrc_applied[self.vehicle_body, :3] = self.wind.step()
             mujoco.mj_step(m, d)
+            # mj_step leaves body, site and camera poses at the step's start (as World.step does)
+            mujoco.mj_kinematics(m, d)
             self.steps += 1
 
     def run(self, duration_s: float) -> None:
@@ -247,6 +339,39 @@ class AerialWorld:
     def t_s(self) -> float:
         """Simulated time since the reset, s."""
         return float(self.data.time)
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the reset, s (the runner's name)."""
+        return self.steps * self.dt
+
+    @property
+    def step_count(self) -> int:
+        """Physics steps since the reset."""
+        return self.steps
+
+    @property
+    def renderer(self) -> Renderer:
+        """The offscreen renderer, created on first use (fast settings)."""
+        if self._renderer is None:
+            self._renderer = Renderer(self.model, fast=True)
+        return self._renderer
+
+    def skill_context(self, rng: np.random.Generator, extras: dict | None, truth, user) -> SkillContext:
+        """What a skill is told (the runner's :func:`~vismanip.sim.runner.make_context`): the arm,
+        the cameras, the control period; ``extras["T_body_base"]`` (4, 4) the arm's base in the
+        vehicle's body frame. ``T_world_base`` is NaN: a floating base's place is not known."""
+        return SkillContext(
+            robot=self.robot,
+            T_world_base=np.full((4, 4), np.nan),
+            control_period_s=self.steps_per_control * self.dt,
+            cameras={name: cam.info() for name, cam in self.cameras.items()},
+            gravity=np.array([0.0, 0.0, -9.81]),
+            rng=rng,
+            truth=truth,
+            extras={"T_body_base": self.config.arm.T_body_armbase, **dict(extras or {})},
+            user=user,
+        )
 
     def _vehicle_state(self):
         d = self.data
@@ -267,7 +392,9 @@ class AerialWorld:
         lo, hi = self.model.actuator_ctrlrange[self._gripper]
         j = _id(self.model, mujoco.mjtObj.mjOBJ_JOINT, "gripper_left")
         g = (self.data.qpos[self.model.jnt_qposadr[j]] - lo) / (hi - lo)
-        return ArmState(t_s=self.t_s, q=self.data.qpos[self._aq].copy(), qd=self.data.qvel[self._ad].copy(), gripper=float(g))
+        _, _, R, om = self._vehicle_state()
+        return ArmState(t_s=self.time, q=self.data.qpos[self._aq].copy(), qd=self.data.qvel[self._ad].copy(), gripper=float(g),
+                        base=BaseState(R_world_body=R, omega_body=om))
 
     def intrinsics(self, camera: str) -> PinholeCamera:
         """The true intrinsics of "onboard" or "hand" (principal point at the image centre)."""
@@ -282,10 +409,8 @@ class AerialWorld:
 
     def render(self, camera: str, width: int | None = None, height: int | None = None, depth: bool = False):
         """Render "onboard", "hand" or "observer": (H, W, 3) uint8 RGB and (H, W) depth (m) or None."""
-        if self._renderer is None:
-            self._renderer = Renderer(self.model, fast=True)
         cam = self._camera(camera) if camera != "observer" else MountedCamera("observer", (0, 0, 0), (1, 0, 0))
-        return self._renderer.render(self.data, camera, width or cam.width, height or cam.height, depth=depth)
+        return self.renderer.render(self.data, camera, width or cam.width, height or cam.height, depth=depth)
 
     # ------------------------------------------------------------------ truth (the bench)
     def T_world_vehicle(self) -> np.ndarray:
@@ -332,6 +457,27 @@ class AerialWorld:
                 a, b = (g1, g2) if g1 in self._vehicle_geoms else (g2, g1)
                 out.append((m.geom(a).name, m.geom(b).name))
         return out
+
+    def gripper_command(self) -> float:
+        """The gripper's commanded opening (0 closed .. 1 open)."""
+        lo, hi = self.model.actuator_ctrlrange[self._gripper]
+        return float((self.data.ctrl[self._gripper] - lo) / (hi - lo))
+
+    def bar_finger_contacts(self) -> set[str]:
+        """The fingers ("left", "right") touching the bar now."""
+        m, d, out = self.model, self.data, set()
+        for c in d.contact[: d.ncon]:
+            b1, b2 = int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])
+            for a, b in ((b1, b2), (b2, b1)):
+                if a == self.bar_body and b in self._finger_bodies:
+                    out.add(self._finger_bodies[b])
+        return out
+
+    def arm_cog_offset_m(self) -> np.ndarray:
+        """(2,) the arm's centre of mass in the vehicle's body frame, x and y (m): its offset
+        from the vehicle's vertical axis (papers/000's t_bar of task 3, with t_bar_0 = 0)."""
+        c, _ = center_of_mass(self.robot, self.data.qpos[self._aq])
+        return (self.config.arm.T_body_armbase[:3, :3] @ c + self.config.arm.T_body_armbase[:3, 3])[:2]
 
     def rotor_commands(self) -> np.ndarray:
         """(4,) the commanded rotor thrusts (actuator ctrl), N."""

@@ -93,14 +93,16 @@ class SimCamera:
     dt : physics step, s.
     T_world_cam_fixed : (4, 4) pose of a world camera (None for hand cameras).
     T_ee_cam : (4, 4) pose of a hand camera in the ee frame (None for world cameras).
+    T_body_cam : (4, 4) pose of a vehicle camera in the vehicle's body frame (mount "vehicle").
     """
 
-    def __init__(self, cfg: CameraConfig, dt: float, T_world_cam_fixed=None, T_ee_cam=None) -> None:
+    def __init__(self, cfg: CameraConfig, dt: float, T_world_cam_fixed=None, T_ee_cam=None, T_body_cam=None) -> None:
         self.cfg = cfg
         self.dt = dt
         self.intrinsics = intrinsics_of(cfg)
         self.T_world_cam_fixed = T_world_cam_fixed
         self.T_ee_cam = T_ee_cam
+        self.T_body_cam = T_body_cam  # a camera on a floating base's body (the aerial lab)
         # what the skill is told (the truth, unless a calibration procedure measured it:
         # sim/calibration.py); the attributes above stay the truth the renderer and the bench use
         self.told_intrinsics = self.intrinsics
@@ -129,6 +131,7 @@ class SimCamera:
             rate_hz=self.cfg.rate_hz,
             T_ee_cam=self.told_T_ee_cam,
             T_world_cam=self._told_T_world_cam(),
+            T_body_cam=self.T_body_cam,
         )
 
     def reset(self, rng: np.random.Generator) -> None:

@@ -151,8 +151,10 @@ class CameraConfig:
     """A simulated camera.
 
     name : camera name (as the skill sees it in ``Frame.camera_name``).
-    mount : "hand" (fixed to the end effector), "world" (fixed in the lab) or "link1" (on the
-        arm's first link: it turns with joint 1; only for ``kind = "panorama"``).
+    mount : "hand" (fixed to the end effector), "world" (fixed in the lab), "link1" (on the
+        arm's first link: it turns with joint 1; only for ``kind = "panorama"``) or "vehicle"
+        (on a floating base's body: the aerial lab's onboard camera, whose place the aerial lab
+        sets, :mod:`vismanip.sim.aerial_scene`).
     kind : "pinhole" (one rendered view) or "panorama": ``n_views`` pinhole views of
         ``width`` x ``height`` and ``fovy_deg`` around a shared optical centre, stitched into one
         cylindrical panorama (:mod:`vismanip.sim.panorama_camera`, papers/001 Sec. II.A's
@@ -189,7 +191,7 @@ class CameraConfig:
     """
 
     name: str = "hand"
-    mount: Literal["hand", "world", "link1"] = "hand"
+    mount: Literal["hand", "world", "link1", "vehicle"] = "hand"
     kind: Literal["pinhole", "panorama"] = "pinhole"
     n_views: int = 6
     width: int = 640
@@ -220,7 +222,7 @@ class CameraConfig:
 
     def __post_init__(self) -> None:
         w = f"cameras[{self.name}]"
-        check_choice(f"{w}.mount", self.mount, ("hand", "world", "link1"))
+        check_choice(f"{w}.mount", self.mount, ("hand", "world", "link1", "vehicle"))
         check_choice(f"{w}.kind", self.kind, ("pinhole", "panorama"))
         if (self.kind == "panorama") != (self.mount == "link1"):
             raise ConfigError(f"{w}.mount: a panorama rides on the first link (mount = 'link1') and only a "

@@ -126,6 +126,10 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
     A task may add to it: ``task.truth(world)`` (the truth an oracle of that task reads, e.g.
     the target object's mesh and pose) and ``task.user(world)`` (the person who points at the
     target, :class:`vismanip.runtime.User`)."""
+    truth = _truth(world, task) if getattr(skill, "uses_truth", False) else None
+    user = task.user(world) if hasattr(task, "user") else None
+    if hasattr(world, "skill_context"):  # a lab that tells skills its own things (the aerial lab)
+        return world.skill_context(rng, extras, truth, user)
     parts = world.parts
     ball = None
     if parts.ball is not None:
@@ -151,9 +155,9 @@ def make_context(world: World, skill: Skill, rng: np.random.Generator, extras: d
         tool=tool,
         gravity=np.asarray(parts.physics.gravity, dtype=float),
         rng=rng,
-        truth=_truth(world, task) if getattr(skill, "uses_truth", False) else None,
+        truth=truth,
         extras=dict(extras or {}),
-        user=task.user(world) if hasattr(task, "user") else None,
+        user=user,
     )
 
 
@@ -207,13 +211,18 @@ class _EpisodeLoop:
         self.timing = {"physics": 0.0, "render": 0.0, "skill": 0.0}
         self.cycles = 0
         self.delivered = 0
-        # a skill that declares it never looks at images (the oracle) gets none rendered, which
-        # saves the render time in campaigns; recorded episodes always render them
-        self.render_cameras = record or getattr(skill, "uses_cameras", True)
+        # a skill that declares it never looks at images (the oracle) gets none rendered, and one
+        # that names the cameras it looks at (``cameras_used``) gets only those: it saves the
+        # render time in campaigns; recorded episodes always render every camera
+        used = getattr(skill, "cameras_used", None)
+        if not (record or getattr(skill, "uses_cameras", True)):
+            self.cameras = []
+        else:
+            self.cameras = [c for name, c in world.cameras.items() if record or used is None or name in used]
 
     def run(self, task: EpisodeTask) -> None:
         world = self.world
-        spc = world.parts.physics.steps_per_control
+        spc = world.steps_per_control
         n_steps = int(math.ceil(task.duration_s / world.dt - 1e-9))
         self._cameras_after_step()
         for step in range(n_steps):
@@ -235,10 +244,10 @@ class _EpisodeLoop:
     def _cameras_after_step(self) -> None:
         """Render the frames whose capture falls in the last step; queue them until arrival."""
         world = self.world
-        if not world.cameras or not self.render_cameras:
+        if not self.cameras:
             return
         t0 = time.perf_counter()
-        for cam in world.cameras.values():
+        for cam in self.cameras:
             for f in cam.on_step(world.step_count, world.data, world.renderer):
                 self.queue.append(f)
                 if self.rec is not None:
@@ -277,9 +286,7 @@ class _EpisodeLoop:
     def _record_observer(self) -> None:
         world = self.world
         t0 = time.perf_counter()
-        img, _ = world.renderer.render(
-            world.data, "observer", world.parts.render.observer_width, world.parts.render.observer_height
-        )
+        img, _ = world.renderer.render(world.data, "observer", *world.observer_size)
         self.rec.observer.append((world.time, img))
         self.timing["render"] += time.perf_counter() - t0
 
@@ -291,9 +298,9 @@ class _EpisodeLoop:
             success=out.success,
             reason=out.reason,
             outcome=out.kind.name,
-            clipped_commands=world.filter.counts.periods_clipped,
+            clipped_commands=world.command_counts.periods_clipped,
             control_cycles=self.cycles,
-            clip_counts=world.filter.counts.as_dict(),
+            clip_counts=world.command_counts.as_dict(),
             ended_by=task.ended_by,
             sim_s=world.time,
             wall_s=time.perf_counter() - wall0,

@@ -143,6 +143,21 @@ class World:
     def time(self) -> float:
         return self.step_count * self.dt
 
+    @property
+    def steps_per_control(self) -> int:
+        """Physics steps per control cycle of the skill."""
+        return self.parts.physics.steps_per_control
+
+    @property
+    def observer_size(self) -> tuple[int, int]:
+        """(width, height) of the recorded outside view, px."""
+        return self.parts.render.observer_width, self.parts.render.observer_height
+
+    @property
+    def command_counts(self):
+        """What the arm's limits did to the commands so far (``periods_clipped``, ``as_dict()``)."""
+        return self.filter.counts
+
     # ------------------------------------------------------------------ state
     def reset(
         self,

@@ -33,6 +33,7 @@ TASK_KINDS: dict[str, str] = {
     "intercept": "vismanip.tasks.intercept:InterceptKind",
     "toss": "vismanip.tasks.toss:TossKind",
     "grasp": "vismanip.tasks.grasp:GraspKind",
+    "aerial-bar": "vismanip.tasks.aerial:AerialBarKind",
 }
 ENTRY_POINT_GROUP = "vismanip.tasks"
 

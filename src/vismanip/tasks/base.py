@@ -5,7 +5,8 @@ module of :mod:`vismanip.tasks`, modelled on dm_control's ``Task``. It holds eve
 scenario of that kind needs, in the order a campaign uses it:
 
 1. :meth:`TaskKind.options` - the scenario's ``[task_options]`` table, validated;
-2. :meth:`TaskKind.scene_hooks` - what the kind adds to the MuJoCo scene (objects, markers);
+2. :meth:`TaskKind.scene_hooks` - what the kind adds to the MuJoCo scene (objects, markers),
+   or :meth:`TaskKind.make_world` - a lab of the kind's own (the aerial lab);
 3. :meth:`TaskKind.sample` - one trial, drawn from the trial's random generator: an
    *episode task* (the throw, the cup's place, ...) that the task-agnostic runner
    (:func:`vismanip.sim.runner.run_episode`) drives through ``reset``, ``after_step`` and
@@ -105,6 +106,13 @@ class TaskKind:
                 )
             return None
         return from_dict(self.options_type, dict(scenario.task_options), "task_options")
+
+    def make_world(self, scenario: Scenario) -> Any:
+        """A lab of the kind's own (e.g. the aerial lab, :class:`vismanip.sim.aerial.AerialWorld`),
+        or None (the default): the fixed-base lab of the scenario's arm, cameras and scene hooks
+        (:class:`vismanip.sim.world.World`). A world of its own provides what the runner drives
+        (:class:`vismanip.sim.runner.EpisodeTask` and ``run_episode``'s use of the world)."""
+        return None
 
     def scene_hooks(self, scenario: Scenario) -> list:
         """MjSpec additions of this kind (callables ``hook(spec)``); none by default."""
