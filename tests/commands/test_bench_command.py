@@ -129,6 +129,7 @@ def test_bench_all_writes_one_table_one_json_and_one_plot(tmp_path, capsys):
     rows = {(r["scenario"], r["skill"]): r for r in d["leaderboard"]}
     assert set(rows) == {("standard", "oracle"), ("standard", "hold")}
     assert rows["standard", "oracle"]["oracle"] and not rows["standard", "hold"]["oracle"]
+    assert rows["standard", "oracle"]["trials_sha1"] == rows["standard", "hold"]["trials_sha1"]  # the same throws
     for r in rows.values():
         assert r["trials"] == 1 and 0.0 <= r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] <= 1.0
         assert r["wall_s_per_episode_median"] > 0 and r["error_label"] == "catch error"

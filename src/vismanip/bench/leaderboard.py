@@ -9,6 +9,8 @@ bound what the lab allows, not what vision achieves.
 from __future__ import annotations
 
 import fnmatch
+import hashlib
+import json
 from dataclasses import dataclass
 from typing import Any
 
@@ -17,6 +19,7 @@ import numpy as np
 from ..runtime import ReportKey
 from ..skills import check_skill_fits, skill_class, skill_names
 from .campaign import CampaignResult
+from .journal import plain
 from .metrics import median_or_none
 from .scenario import load_scenario, scenario_names
 
@@ -65,7 +68,9 @@ def leaderboard_entries(only: list[str] | None = None) -> list[Entry]:
 def leaderboard_row(entry: Entry, result: CampaignResult) -> dict[str, Any]:
     """The leaderboard's numbers of one campaign: success with its Wilson interval, the task's
     headline distance (median over the trials that have one), the skill's compute per frame
-    (median of the trials' medians, ms) and the wall time per episode (median, s)."""
+    (median of the trials' medians, ms), the wall time per episode (median, s) and
+    ``trials_sha1``, a fingerprint of the trials drawn (each trial's task: the throw, the cup's
+    place, the objects), equal for every skill of a scenario."""
     d = result.as_dict()
     cpf = [t["skill_report"].get(ReportKey.COMPUTE_PER_FRAME_MS_MEDIAN) for t in d["per_trial"] if t.get("skill_report")]
     cpf = [float(c) for c in cpf if c is not None and np.isfinite(c)]
@@ -85,4 +90,6 @@ def leaderboard_row(entry: Entry, result: CampaignResult) -> dict[str, Any]:
         "wall_s_per_episode_median": d["timing_medians"]["wall_s"],
         "sim_s_per_episode_median": d["timing_medians"]["sim_s"],
         "reasons": d["reasons"],
+        # the trials drawn (throws, cup places, objects on the table): the same for every skill of a scenario
+        "trials_sha1": hashlib.sha1(json.dumps([plain(t["task"]) for t in d["per_trial"]], sort_keys=True).encode()).hexdigest(),
     }
