@@ -64,3 +64,22 @@ def test_the_command_is_registered():
 
     args = build_parser().parse_args(["track-deformable", "--sequence", "dough-push", "--seed", "2", "--tracker", "cpd"])
     assert (args.sequence, args.seed, args.tracker, args.mesh) == ("dough-push", 2, "cpd", "m")
+
+
+def test_the_track_video_has_one_frame_per_tracked_frame(short_push, tmp_path):
+    import imageio.v2 as imageio
+
+    from vismanip.commands.track_deformable import track_sequence
+    from vismanip.viz.deformable_video import deformable_track_video
+
+    keep: list = []
+    out = track_sequence(short_push, "fem", mesh_size="xs", frames=3, keep=keep)
+    mesh = keep.pop()
+    assert out["frames"] == 3 and len(keep) == 3
+    x, vis, err = keep[-1]
+    assert x.shape == (mesh.n_nodes, 3) and vis.any() and np.nanmax(err) < 0.01
+    path = deformable_track_video(tmp_path / "track.mp4", short_push.rgb[:3], [k[0] for k in keep], mesh.faces,
+                                  [k[1] for k in keep], [k[2] for k in keep], short_push.camera, short_push.T_world_cam)
+    frames = list(imageio.get_reader(str(path)))
+    assert len(frames) == 3 and frames[0].shape == (240, 320, 3)
+    assert np.abs(frames[-1].astype(int) - short_push.rgb[2].astype(int)).mean() > 1.0  # the mesh is drawn on it

@@ -2,7 +2,7 @@
 
 Example::
 
-    vismanip track-deformable --sequence dough-push --seed 0 --tracker fem --json push.json
+    vismanip track-deformable --sequence dough-push --seed 0 --tracker fem --json push.json --video push.mp4
 
 The sequence (:func:`vismanip.sim.deformable_scene.record_sequence`: a MuJoCo flex disc pressed
 and pushed by a finger, 640 x 480 RGB-D at 30 Hz with the lab's depth noise, the flex's true
@@ -55,6 +55,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--mesh", choices=tuple(MESH_SIZES), default="m", help="the tracker's mesh size (m: about 3,200 tetrahedra)")
     parser.add_argument("--frames", type=int, default=None, metavar="N", help="track only the first N frames")
     parser.add_argument("--json", metavar="OUT", default=None, help="write the per-frame errors and timings as JSON to OUT")
+    parser.add_argument("--video", metavar="MP4", default=None,
+                        help="write the RGB frames with the tracked mesh's visible surface drawn on them, its nodes coloured "
+                        "by their distance to the true surface (green 0 to red 5 mm)")
     finish_help(parser, __doc__)
 
 
@@ -70,9 +73,10 @@ def _make_tracker(name: str, mesh, clock):
     return CpdTracker(mesh, clock=clock)
 
 
-def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | None = None) -> dict:
+def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | None = None, keep: list | None = None) -> dict:
     """Track a :class:`vismanip.sim.deformable_scene.DeformableSequence` (module doc): the summary
-    and per-frame rows."""
+    and per-frame rows. ``keep``, a list, receives per frame the tracked positions, visible mask and
+    each tracked surface node's distance to the true surface (for the video), and finally the mesh."""
     from ..estimation.deformable_tracker import surface_distances
     from ..estimation.mesh_visibility import visible_nodes
     from ..estimation.tet_mesh import disc_tet_mesh
@@ -100,6 +104,11 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
         vis = visible_nodes(x_true, seq.mesh.faces, seq.T_world_cam, seq.camera, measured_depth_m=depth)[s_true]
         x_tracked = step.x if step is not None else tracker.x
         d = surface_distances(x_true[s_true], x_tracked, mesh.faces)
+        if keep is not None:
+            err = np.full(mesh.n_nodes, np.nan)
+            err[mesh.surface_nodes] = surface_distances(x_tracked[mesh.surface_nodes], x_true, seq.mesh.faces)
+            vis_tracked = step.visible if step is not None else np.zeros(mesh.n_nodes, dtype=bool)
+            keep.append((x_tracked.copy(), vis_tracked, err))
         moved = np.linalg.norm(x_true[s_true] - seq.mesh.nodes[s_true], axis=1) > DEFORMED_M
         rows.append({
             "index": k, "t_s": float(seq.t_s[k]), "success": bool(ok),
@@ -116,6 +125,8 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
     vis_e = [r["visible_error_m"] for r in rows if r["visible_error_m"] is not None]
     occ_e = [r["occluded_error_m"] for r in rows if r["occluded_error_m"] is not None]
     def_e = [r["deformed_visible_error_m"] for r in rows if r["deformed_visible_error_m"] is not None]
+    if keep is not None:
+        keep.append(mesh)
     timed = rows[1:] or rows  # the first frame warms caches and compiles
     return {
         "sequence": seq.name, "seed": seq.seed, "tracker": tracker_name, "mesh": mesh_size, "n_tets": mesh.n_tets,
@@ -145,7 +156,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     seq = record_sequence(args.sequence, args.seed)
     log.info("recorded %s (seed %d): %d frames in %.1f s", args.sequence, args.seed, len(seq.t_s), time.perf_counter() - t0)
-    out = track_sequence(seq, args.tracker, args.mesh, args.frames)
+    keep: list | None = [] if args.video else None
+    out = track_sequence(seq, args.tracker, args.mesh, args.frames, keep=keep)
     console.print(f"{args.sequence} seed {args.seed}, tracker {args.tracker} ({out['n_tets']} tetrahedra), {out['frames']} frames: "
                   f"median error visible {out['median_visible_error_m'] * 1e3:.2f} mm, occluded "
                   f"{out['median_occluded_error_m'] * 1e3:.2f} mm (largest frame median, visible: "
@@ -157,4 +169,13 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         write_json(args.json, provenance() | out)
         console.print(f"wrote {args.json}")
+    if args.video:
+        from ..viz.deformable_video import deformable_track_video
+
+        mesh = keep.pop()
+        captions = [f"{args.tracker}  t = {r['t_s']:.3f} s  visible {_mm(r['visible_error_m'])}  "
+                    f"occluded {_mm(r['occluded_error_m'])}" for r in out["per_frame"]]
+        deformable_track_video(args.video, seq.rgb[: out["frames"]], [k[0] for k in keep], mesh.faces, [k[1] for k in keep],
+                               [k[2] for k in keep], seq.camera, seq.T_world_cam, captions, fps=float(seq.script["rate_hz"]))
+        console.print(f"wrote {args.video}")
     return 0 if out["all_tracked"] else 1
