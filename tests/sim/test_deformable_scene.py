@@ -80,6 +80,11 @@ def test_the_track_video_has_one_frame_per_tracked_frame(short_push, tmp_path):
     assert x.shape == (mesh.n_nodes, 3) and vis.any() and np.nanmax(err) < 0.01
     path = deformable_track_video(tmp_path / "track.mp4", short_push.rgb[:3], [k[0] for k in keep], mesh.faces,
                                   [k[1] for k in keep], [k[2] for k in keep], short_push.camera, short_push.T_world_cam)
-    frames = list(imageio.get_reader(str(path)))
-    assert len(frames) == 3 and frames[0].shape == (240, 320, 3)
-    assert np.abs(frames[-1].astype(int) - short_push.rgb[2].astype(int)).mean() > 1.0  # the mesh is drawn on it
+    reader = imageio.get_reader(str(path))
+    try:
+        assert reader.count_frames() == 3
+        last = reader.get_data(2)
+    finally:
+        reader.close()
+    assert last.shape == (240, 320, 3)
+    assert np.abs(last.astype(int) - short_push.rgb[2].astype(int)).mean() > 1.0  # the mesh is drawn on it
