@@ -6,7 +6,8 @@
         --json docs/results/issue14_dough_push.json
 
 Prints one row per (seed, tracker): the median error over frames of the visible and the occluded
-true surface nodes and of the visible nodes in the dent (moved > 2 mm), and the median tracker
+true surface nodes and of the visible and the hidden nodes in the dent (moved > 2 mm), in mm,
+and the median tracker
 time a frame (CPU time of the thread, segmentation included); then the medians over seeds. The
 JSON holds the rows (without the per-frame lists), the command, the seeds and the commit.
 """
@@ -25,7 +26,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
-KEYS = ("median_visible_error_m", "median_occluded_error_m", "median_deformed_visible_error_m", "tracker_ms_per_frame")
+KEYS = ("median_visible_error_m", "median_occluded_error_m", "median_deformed_visible_error_m",
+        "median_deformed_occluded_error_m", "tracker_ms_per_frame")
+
+
+def _mm(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1e3:.2f}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -42,7 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     from vismanip.sim.deformable_scene import record_sequence
 
     rows = []
-    print(f"{'seed':>4} {'tracker':>7} {'frames':>6} {'visible mm':>10} {'occluded mm':>11} {'dent mm':>8} {'ms/frame':>8}")
+    print(f"{'seed':>4} {'tracker':>7} {'frames':>6} {'visible mm':>10} {'occluded mm':>11} {'dent mm':>8} {'hidden dent':>11} "
+          f"{'ms/frame':>8}")
     for seed in args.seeds:
         t0 = time.perf_counter()
         seq = record_sequence(args.sequence, seed)
@@ -52,16 +59,18 @@ def main(argv: list[str] | None = None) -> int:
             row = {k: v for k, v in out.items() if k not in ("per_frame", "script")} | {"motion": seq.script["motion"]}
             rows.append(row)
             print(f"{seed:>4} {tracker:>7} {out['frames']:>6} {out['median_visible_error_m'] * 1e3:10.2f} "
-                  f"{out['median_occluded_error_m'] * 1e3:11.2f} {(out['median_deformed_visible_error_m'] or np.nan) * 1e3:8.2f} "
-                  f"{out['tracker_ms_per_frame']:8.1f}", flush=True)
+                  f"{out['median_occluded_error_m'] * 1e3:11.2f} {_mm(out['median_deformed_visible_error_m']):>8} "
+                  f"{_mm(out['median_deformed_occluded_error_m']):>11} {out['tracker_ms_per_frame']:8.1f}", flush=True)
     summary = {}
     for tracker in args.trackers:
         mine = [r for r in rows if r["tracker"] == tracker]
-        summary[tracker] = {k: float(np.median([r[k] for r in mine if r[k] is not None])) for k in KEYS}
+        summary[tracker] = {k: (float(np.median(v)) if (v := [r[k] for r in mine if r[k] is not None]) else None) for k in KEYS}
         s = summary[tracker]
-        print(f"{'all':>4} {tracker:>7} {'':>6} {s[KEYS[0]] * 1e3:10.2f} {s[KEYS[1]] * 1e3:11.2f} {s[KEYS[2]] * 1e3:8.2f} {s[KEYS[3]]:8.1f}")
+        print(f"{'all':>4} {tracker:>7} {'':>6} {s[KEYS[0]] * 1e3:10.2f} {s[KEYS[1]] * 1e3:11.2f} {_mm(s[KEYS[2]]):>8} "
+              f"{_mm(s[KEYS[3]]):>11} {s[KEYS[4]]:8.1f}")
     print("errors: true surface node to tracked surface, median over nodes then frames (then seeds); "
-          "dent: visible nodes moved > 2 mm; ms/frame: CPU time of the thread, segmentation included")
+          "dent: visible nodes moved > 2 mm, hidden dent: the hidden ones; ms/frame: CPU time of the thread, "
+          "segmentation included")
     if args.json:
         out = {"command": "python tools/deformable_compare.py " + shlex.join(sys.argv[1:] if argv is None else argv),
                "seeds": args.seeds, "commit": git_commit(short=False),

@@ -19,8 +19,8 @@ All three start from the disc's rest shape (a TetGen mesh of their own, ``--mesh
 simulator's). The error of a frame is the issue's: the distance from each true surface node (the
 flex's boundary vertices) to the tracked surface, its median over the nodes the camera sees
 (``visible``: in front, not hidden by the dough itself or the finger) and over the others
-(``occluded``), and over the visible nodes that moved by more than 2 mm (the dent, where the
-deformation is). Printed: the medians over frames and the median tracker time per frame
+(``occluded``), and over the nodes that moved by more than 2 mm (the dent, where the deformation
+is), visible and hidden. Printed: the medians over frames and the median tracker time per frame
 (segmentation included); the JSON has them, each frame's, the sequence's script, the command,
 seed and commit. Exit status 0 when every frame was tracked, 1 otherwise, 2 for bad arguments.
 """
@@ -42,7 +42,7 @@ HELP = "track the lab's dough through a simulated RGB-D sequence (FEM tracker, C
 MESH_SIZES = {"xs": (20, 2e-6), "s": (24, 1e-6), "m": (32, 4e-7), "l": (40, 2.2e-7)}
 TRACKERS = ("fem", "cpd", "rigid")
 DEFORMED_M = 0.002  # a true surface node moved more than this is "deformed" (the dent), m
-SEQUENCES = ("dough-push",)  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
+SEQUENCES = ("dough-push", "dough-push-occluded")  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
 
 log = logging.getLogger(__name__)
 
@@ -117,6 +117,7 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
             "occluded_error_m": float(np.median(d[~vis])) if (~vis).any() else None,
             "max_error_m": float(d.max()), "n_visible_true": int(vis.sum()), "n_cloud": int(len(seg.cloud_world)),
             "deformed_visible_error_m": float(np.median(d[moved & vis])) if (moved & vis).any() else None,
+            "deformed_occluded_error_m": float(np.median(d[moved & ~vis])) if (moved & ~vis).any() else None,
             "n_deformed": int(moved.sum()),
             "tracker_cpu_ms": (c2 - c0) * 1e3, "tracker_wall_ms": (w2 - w0) * 1e3, "segmentation_cpu_ms": (c1 - c0) * 1e3,
             "stage_cpu_ms": {k2: v * 1e3 for k2, v in step.timings_s.items()} if step is not None else {},
@@ -125,6 +126,7 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
     vis_e = [r["visible_error_m"] for r in rows if r["visible_error_m"] is not None]
     occ_e = [r["occluded_error_m"] for r in rows if r["occluded_error_m"] is not None]
     def_e = [r["deformed_visible_error_m"] for r in rows if r["deformed_visible_error_m"] is not None]
+    def_o = [r["deformed_occluded_error_m"] for r in rows if r["deformed_occluded_error_m"] is not None]
     if keep is not None:
         keep.append(mesh)
     timed = rows[1:] or rows  # the first frame warms caches and compiles
@@ -138,6 +140,8 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
         "tracker_wall_ms_per_frame": float(np.median([r["tracker_wall_ms"] for r in timed])),
         "median_deformed_visible_error_m": float(np.median(def_e)) if def_e else None,
         "frames_with_deformation": len(def_e),
+        "median_deformed_occluded_error_m": float(np.median(def_o)) if def_o else None,
+        "frames_with_occluded_deformation": len(def_o),
         "max_true_displacement_m": float(max(r["max_true_displacement_m"] for r in rows)),
         "script": seq.script, "per_frame": rows,
     }
@@ -163,7 +167,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{out['median_occluded_error_m'] * 1e3:.2f} mm (largest frame median, visible: "
                   f"{out['max_frame_visible_error_m'] * 1e3:.2f} mm); on the visible nodes moved by more than "
                   f"{DEFORMED_M * 1e3:.0f} mm ({out['frames_with_deformation']} frames): "
-                  f"{_mm(out['median_deformed_visible_error_m'])}; the true surface moved up to "
+                  f"{_mm(out['median_deformed_visible_error_m'])}, hidden ones ({out['frames_with_occluded_deformation']} frames): "
+                  f"{_mm(out['median_deformed_occluded_error_m'])}; the true surface moved up to "
                   f"{out['max_true_displacement_m'] * 1e3:.1f} mm; "
                   f"{out['tracker_ms_per_frame']:.1f} ms a frame (CPU), {out['tracker_wall_ms_per_frame']:.1f} ms (wall)")
     if args.json:

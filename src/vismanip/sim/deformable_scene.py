@@ -11,6 +11,9 @@ pad size); its path is scripted from the seed.
 
 Sequences (:data:`SEQUENCES`):
 
+- ``dough-push-occluded``: the same, the finger carried by an arm link (a 25 mm capsule) that
+  rises from it toward the camera and hides the dent and much of the disc around it (the issue's
+  "occlusion by the robot"); the same seed gives the same motion as ``dough-push``.
 - ``dough-push``: the finger (a 15 mm sphere) comes down at a seeded point of the disc, presses it
   by a seeded depth (9-12 mm of the 15 mm), ploughs through it in a seeded direction (30-50 mm)
   and lifts. The contact is soft (MuJoCo's), the finger does not drag the whole disc along: the
@@ -41,7 +44,7 @@ from .render import Renderer
 
 __all__ = ["DoughSceneConfig", "DeformableSequence", "SEQUENCES", "dough_model_xml", "record_sequence"]
 
-SEQUENCES = ("dough-push",)
+SEQUENCES = ("dough-push", "dough-push-occluded")
 
 
 @dataclass(frozen=True)
@@ -123,8 +126,18 @@ def _fmt(a: np.ndarray) -> str:
     return " ".join(f"{v:.12g}" for v in np.asarray(a).ravel())
 
 
-def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarray) -> str:
-    """The MJCF of the table, the dough flex, the mocap finger and the camera ``kinect``."""
+ARM_LINK_M = ((0.0, 0.0, 0.03), (0.0, -0.06, 0.30))  # the arm link's axis, from the finger's centre, m
+ARM_LINK_RADIUS_M = 0.025
+
+
+def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarray, arm_link: bool = False) -> str:
+    """The MJCF of the table, the dough flex, the mocap finger (with ``arm_link``, the capsule that
+    carries it; it does not collide) and the camera ``kinect``."""
+    link = ""
+    if arm_link:
+        a, b = ARM_LINK_M
+        link = (f'<geom name="arm_link" type="capsule" fromto="{_fmt(a)} {_fmt(b)}" size="{ARM_LINK_RADIUS_M}" '
+                f'contype="0" conaffinity="0" rgba="0.9 0.9 0.92 1"/>')
     R = np.asarray(T_world_cam)[:3, :3] @ T_MJCAM_CAM[:3, :3]  # MuJoCo's camera frame looks along -z
     xy = np.r_[R[:, 0], R[:, 1]]
     pos = np.asarray(T_world_cam)[:3, 3]
@@ -139,6 +152,7 @@ def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarra
     <geom name="table" type="plane" size="1 1 0.01" rgba="0.35 0.24 0.16 1"/>
     <body name="finger" mocap="true" pos="0 0 0.2">
       <geom name="finger" type="sphere" size="{cfg.finger_radius_m}" rgba="0.85 0.85 0.88 1"/>
+      {link}
     </body>
     <flexcomp name="dough" type="direct" dim="3" radius="0.0005" material="dough" mass="{cfg.mass_kg}"
               point="{_fmt(mesh.nodes)}" element="{_fmt(mesh.tets)}">
@@ -189,7 +203,7 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
     mesh = disc_tet_mesh(radius_m=cfg.radius_m, thickness_m=cfg.thickness_m, centre_m=(0.0, 0.0, 0.0005),
                          sections=cfg.sections, max_volume_m3=cfg.max_volume_m3)
     T_wc = look_at_pose(cfg.eye_m, cfg.target_m)
-    model = mujoco.MjModel.from_xml_string(dough_model_xml(cfg, mesh, T_wc))
+    model = mujoco.MjModel.from_xml_string(dough_model_xml(cfg, mesh, T_wc, arm_link=name.endswith("-occluded")))
     data = mujoco.MjData(model)
     if model.nflexvert != mesh.n_nodes:
         raise RuntimeError(f"flex has {model.nflexvert} vertices, the mesh {mesh.n_nodes}")
