@@ -5,11 +5,11 @@ The numpy path evaluates ``R_e`` by a batched 3 x 3 SVD and ``R_e K_e R_e^T`` by
 ~3,000 tetrahedra these take ~11 ms and ~7 ms a step. Here one loop over the elements computes,
 for each: ``F = D_s D_m^-1``; its polar rotation by Higham's scaled Newton iteration
 ``X <- (gamma X + X^-T / gamma) / 2`` (Higham 1986, "Computing the polar decomposition with
-applications", eq. 3.2 with the Frobenius-norm scaling of sec. 3), which for ``det F > 0``
+applications", with its Frobenius-norm scaling), which for ``det F > 0``
 converges to the same ``U V^T`` as the SVD, and the SVD with the reflection fix of
 :func:`vismanip.estimation.fem.polar_rotations` where ``det F <= 0``; the co-rotated force
-``R_e K_e (R_e^T x - x_0)`` (Müller & Gross 2004, eq. 9) summed into the nodes; and the blocks
-``R_e K_ij R_e^T`` (eq. 10) added into the CSR data of the assembled matrix at precomputed
+``R_e K_e (R_e^T x - x_0)`` (Müller & Gross 2004) summed into the nodes; and the blocks
+``R_e K_ij R_e^T`` added into the CSR data of the assembled matrix at precomputed
 positions. Imported only when Numba is installed (``CorotationalFem(backend="numba")``).
 """
 

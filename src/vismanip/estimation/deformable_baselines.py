@@ -5,7 +5,7 @@ drift, with the interface of :class:`.deformable_tracker.FemTracker` (``reset``,
 - :class:`RigidTracker`: each frame, the rigid stage alone (ICP of the visible nodes onto the
   cloud, lecture 000 slide 40/54's "rigid process") moves the whole mesh; no deformation.
 - :class:`CpdTracker`: non-rigid coherent point drift (Myronenko & Song 2010, "Point set
-  registration: coherent point drift", PAMI, sec. 5: the displacement field
+  registration: coherent point drift", PAMI, its non-rigid case: the displacement field
   ``v(z) = sum_k G(z, y_k) w_k`` with a Gaussian kernel of width ``beta`` and regularisation
   ``alpha``), by the ``pycpd`` library (imported lazily, only here). Each frame the visible
   surface nodes ``Y`` are registered to the cloud ``X`` (GMM with outlier weight ``w``); every
@@ -135,7 +135,7 @@ class CpdTracker(_MeshTracker):
                                      max_iterations=int(cfg.max_iterations), sigma2=cfg.sigma2_m2)
         reg.register()
         _, W = reg.get_registration_parameters()
-        # v(z) = sum_k exp(-|z - y_k|^2 / (2 beta^2)) w_k (Myronenko & Song 2010, eq. 13's kernel)
+        # v(z) = sum_k exp(-|z - y_k|^2 / (2 beta^2)) w_k (Myronenko & Song 2010's Gaussian kernel, as pycpd's)
         d2 = np.sum((self.x[:, None, :] - Y[None, :, :]) ** 2, axis=2)
         self.x = self.x + np.exp(-d2 / (2 * cfg.beta_m**2)) @ W
         timings["correspondences"] = self._clock() - t0

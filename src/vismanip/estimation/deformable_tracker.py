@@ -4,7 +4,7 @@ co-rotational FEM pulled toward the cloud by point-correspondence springs (issue
 The method is the lecture's (lecture 000, "Real-time deformable object tracking", slides 36-40/54;
 Petit, Lippiello & Siciliano, "Real-time tracking of 3D elastic objects with an RGB-D sensor",
 IROS 2015, and "Tracking elastic deformable objects with an RGB-D sensor for a pizza chef robot",
-RAS 2017). For each segmented cloud (slide 39/54, :mod:`vismanip.vision.deformable_segmentation`):
+RAS 2017). For each segmented cloud (the slide before 40/54, :mod:`vismanip.vision.deformable_segmentation`):
 
 1. Visibility (slide 40/54, "visible surface of the mesh"): the surface nodes the camera sees,
    by a z-buffer of the mesh's surface triangles and, given the measured depth, a test that
@@ -23,7 +23,7 @@ RAS 2017). For each segmented cloud (slide 39/54, :mod:`vismanip.vision.deformab
    - cloud -> mesh ("stretching forces"; the slide's "segmented point cloud / segmented point
      cloud" is this): each cloud point ``p_j`` and its nearest visible node ``x_i``;
    each pair an elastic spring ``f_i += k (p_j - x_i)`` ("elastic forces between
-   correspondences"; Petit et al. 2015, sec. III-C), ``k = compression_stiffness`` for the first
+   correspondences"; Petit et al. 2015), ``k = compression_stiffness`` for the first
    kind and ``stretching_stiffness * n_visible / n_cloud`` for the second (so that both kinds pull
    with the same total stiffness whatever the cloud's density), pairs farther than
    ``max_correspondence_m`` dropped. Then one implicit Euler step of
@@ -171,8 +171,8 @@ def nearest_pairs(x: np.ndarray, visible_idx: np.ndarray, cloud: np.ndarray, clo
 def spring_forces(x: np.ndarray, cloud: np.ndarray, pairs: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
                   k_compression: float, k_stretching_per_point: float,
                   normals: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The elastic forces between correspondences (lecture slide 40/54; Petit et al. 2015, sec.
-    III-C): ``f_i += k (p_j - x_i)`` for each pair of :func:`nearest_pairs`.
+    """The elastic forces between correspondences (lecture slide 40/54; Petit et al.
+    2015): ``f_i += k (p_j - x_i)`` for each pair of :func:`nearest_pairs`.
 
     Parameters
     ----------

@@ -12,21 +12,24 @@ References
   ``M u'' + D u' + f = f_ext`` solved by "Euler implicit integration + conjugate gradient" (SOFA).
   The slide's ``R_e x_hat`` is ``R_e^T x_hat`` (``R_e^-1``) in the sources below: the current
   positions are rotated *back* into the rest frame before the rest positions are subtracted.
-- Müller & Gross 2004, "Interactive virtual materials" (GI 2004), sec. 3-4, which we follow
-  line by line: linear tetrahedral elements (eq. 3-7: ``B_e``, ``K_e = V_e B_e^T C B_e``), the
-  co-rotated element force ``f_e = R_e K_e (R_e^-1 x - x_0)`` and stiffness
-  ``K'_e = R_e K_e R_e^-1`` (eq. 9-10, the derivative of the rotation neglected), lumped mass,
-  and the implicit Euler step with CG (sec. 4.2).
+- Müller & Gross 2004, "Interactive virtual materials" (GI 2004), which we follow line by line:
+  linear tetrahedral elements (``B_e``, ``K_e = V_e B_e^T C B_e``), the co-rotated ("warped")
+  element force ``f_e = R_e K_e (R_e^-1 x - x_0)`` and stiffness ``K'_e = R_e K_e R_e^-1`` (the
+  derivative of the rotation neglected), lumped mass, and the implicit Euler step with CG.
 - The rotation: the polar decomposition ``F = R_e S`` of the deformation gradient
   ``F = D_s D_m^-1`` (Nesme, Payan & Faure 2005, "Efficient, physically plausible finite elements",
   SOFA's ``TetrahedronFEMForceField method="polar"``), computed by SVD ``F = U Sigma V^T``,
   ``R = U V^T``, with the reflection removed by negating the singular vector of the smallest
   singular value when ``det(U V^T) < 0`` (Irving, Teran & Fedkiw 2004, "Invertible finite
-  elements", sec. 4; SOFA's ``method="svd"``), so that an inverted element gets a proper rotation.
-- The implicit step is Baraff & Witkin 1998 ("Large steps in cloth simulation", eq. 6-7), which
+  elements"; SOFA's ``method="svd"``), so that an inverted element gets a proper rotation.
+- The implicit step is Baraff & Witkin 1998 ("Large steps in cloth simulation": backward Euler
+  with the forces linearised about the current state), which
   SOFA's ``EulerImplicitSolver`` implements, with SOFA's ``CGLinearSolver`` default of a fixed
   small iteration cap (25). Damping is Rayleigh's ``D = alpha M + beta K'`` (SOFA's
   ``rayleighMass`` and ``rayleighStiffness``).
+
+Equation and slide numbers are given for the lecture only (it is in ``shared/papers``); the other
+references are cited by name and section topic, their own numbering not checked here.
 
 Conventions: nodes are rows, positions ``x`` (N, 3) m in any fixed frame (the tracker's
 ``world``); the 3N-vectors of the linear algebra are the rows flattened (``x.ravel()``, node i's
@@ -124,7 +127,7 @@ def lame_parameters(young_modulus_pa: float, poisson_ratio: float) -> tuple[floa
 
 
 def elasticity_matrix(young_modulus_pa: float, poisson_ratio: float) -> np.ndarray:
-    """Hooke's ``sigma = C eps`` for an isotropic material (Müller & Gross 2004, eq. 5), (6, 6) Pa.
+    """Hooke's ``sigma = C eps`` for an isotropic material (Müller & Gross 2004), (6, 6) Pa.
 
     Voigt order ``(xx, yy, zz, xy, yz, zx)`` with engineering shear strains ``gamma = 2 eps``.
     """
@@ -140,7 +143,7 @@ def shape_gradients(X_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Gradients of the linear shape functions and volumes of tetrahedra.
 
     The shape functions ``N_i(x) = a_i + b_i x + c_i y + d_i z`` interpolate the displacement,
-    ``u(x) = N_e(x) u_hat`` (the lecture's FEM slide; Müller & Gross 2004, eq. 3): the rows
+    ``u(x) = N_e(x) u_hat`` (the lecture's FEM slide; Müller & Gross 2004): the rows
     ``(a_i, b_i, c_i, d_i)`` are the columns of ``P^-1`` with ``P = [[1, X_0^T], ..., [1, X_3^T]]``.
 
     Parameters
@@ -164,7 +167,7 @@ def shape_gradients(X_e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def strain_displacement_matrix(grads: np.ndarray) -> np.ndarray:
-    """``eps = B_e u_hat`` (Müller & Gross 2004, eq. 4), (..., 6, 12) 1/m, Voigt order of
+    """``eps = B_e u_hat`` (Müller & Gross 2004), (..., 6, 12) 1/m, Voigt order of
     :func:`elasticity_matrix`, ``u_hat`` the 12 nodal displacements node by node."""
     g = np.asarray(grads, dtype=float)
     B = np.zeros(g.shape[:-2] + (6, 12))
@@ -179,7 +182,7 @@ def strain_displacement_matrix(grads: np.ndarray) -> np.ndarray:
 
 
 def element_stiffness(X_e: np.ndarray, young_modulus_pa: float, poisson_ratio: float) -> np.ndarray:
-    """``K_e = V_e B_e^T C B_e`` (Müller & Gross 2004, eq. 7; the lecture's ``f_e = K_e u_hat``),
+    """``K_e = V_e B_e^T C B_e`` (Müller & Gross 2004; the lecture's ``f_e = K_e u_hat``),
     (..., 12, 12) N/m, for tetrahedra with rest positions ``X_e`` (..., 4, 3) m."""
     grads, volumes = shape_gradients(X_e)
     B = strain_displacement_matrix(grads)
@@ -204,7 +207,7 @@ def polar_rotations(F: np.ndarray) -> np.ndarray:
 
     By SVD, ``F = U Sigma V^T`` and ``R = U V^T``; where ``det(U V^T) = -1`` (an inverted or
     flattened element), the column of ``U`` of the smallest singular value is negated, which
-    gives the nearest proper rotation (Irving et al. 2004, sec. 4).
+    gives the nearest proper rotation (Irving et al. 2004).
     """
     U, _, Vt = np.linalg.svd(F)
     det = np.linalg.det(U @ Vt)
@@ -285,10 +288,10 @@ class StepResult:
 
 
 class CorotationalFem:
-    """A co-rotational linear FEM of a tetrahedral mesh (Müller & Gross 2004, sec. 3-4).
+    """A co-rotational linear FEM of a tetrahedral mesh (Müller & Gross 2004).
 
     Everything that depends on the rest shape is computed once here (the lecture's "can be
-    pre-computed"): the element stiffness ``K_e`` (eq. 7), the rest edge matrices' inverses
+    pre-computed"): the element stiffness ``K_e``, the rest edge matrices' inverses
     ``D_m^-1``, the lumped nodal masses and the sparsity pattern of the assembled 3N x 3N
     stiffness, so that one step costs the rotations (a batched 3 x 3 SVD), the rotated element
     matrices, one sparse assembly (a ``bincount`` into the fixed CSR pattern) and a capped CG.
@@ -401,7 +404,7 @@ class CorotationalFem:
     def elastic_forces(self, x: np.ndarray, R: np.ndarray | None = None) -> np.ndarray:
         """The restoring force ``f`` of ``M u'' + D u' + f = f_ext``, (N, 3) N.
 
-        Per element ``f_e = R_e K_e (R_e^T x_hat - x_hat_0)`` (Müller & Gross 2004, eq. 9; the
+        Per element ``f_e = R_e K_e (R_e^T x_hat - x_hat_0)`` (Müller & Gross 2004; the
         lecture's co-rotational slide), summed into the nodes. ``R`` (M, 3, 3) defaults to
         :meth:`rotations` of ``x``.
         """
@@ -423,7 +426,7 @@ class CorotationalFem:
 
     def stiffness_matrix(self, R: np.ndarray) -> sp.csr_matrix:
         """The assembled co-rotated stiffness ``K' = sum_e R_e K_e R_e^T`` (Müller & Gross 2004,
-        eq. 10, the derivative of ``R_e`` neglected), (3N, 3N) CSR, N/m."""
+        the derivative of ``R_e`` neglected), (3N, 3N) CSR, N/m."""
         return self._csr(self._rotated_blocks(R))
 
     def _rotated_blocks(self, R: np.ndarray) -> np.ndarray:
@@ -444,7 +447,7 @@ class CorotationalFem:
              settings: ImplicitEulerSettings = ImplicitEulerSettings(), *,
              ext_stiffness: np.ndarray | None = None) -> StepResult:
         """One implicit (backward) Euler step of ``M u'' + D u' + f(x) = f_ext`` (lecture slide
-        40/54; Baraff & Witkin 1998, eq. 6).
+        40/54; Baraff & Witkin 1998).
 
         With ``h = dt``, ``v+ = v + dv``, ``x+ = x + h v+`` and the forces linearised about ``x``
         (``f(x+) ~ f(x) + K' h v+``, ``f_ext(x+) ~ f_ext(x) - K_s h v+``), the step solves

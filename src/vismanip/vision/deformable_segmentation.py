@@ -1,5 +1,6 @@
 """Segmentation of a textureless deformable object (dough) in RGB-D, with the lecture's temporal
-coherence (issue 14; lecture 000, slide 36/54: "prior segmentation of the object"; slide 39/54:
+coherence (issue 14; lecture 000, slide 36/54: "prior segmentation of the object"; the slide
+before 40/54 (39/54 by their order; its number is not in the text):
 "temporal coherence by adapting frame-by-frame the segmented area to a strip around the contour
 ... faster").
 
