@@ -88,3 +88,12 @@ def test_the_track_video_has_one_frame_per_tracked_frame(short_push, tmp_path):
         reader.close()
     assert last.shape == (240, 320, 3)
     assert np.abs(last.astype(int) - short_push.rgb[2].astype(int)).mean() > 1.0  # the mesh is drawn on it
+
+
+def test_the_sponge_is_a_block_on_the_table():
+    seq = record_sequence("sponge-squeeze", 0, DoughSceneConfig(width=160, height=120), duration_s=0.2)
+    assert seq.script["object"]["kind"] == "block" and seq.mesh.n_tets == 6 * 5 * 4 * 3
+    lo, hi = seq.mesh.nodes.min(axis=0), seq.mesh.nodes.max(axis=0)
+    np.testing.assert_allclose(hi - lo, seq.script["block_size_m"])
+    # under its own weight (60 g) it settles by less than a millimetre before the finger arrives
+    assert np.abs(seq.x_true[-1] - seq.mesh.nodes).max() < 1e-3

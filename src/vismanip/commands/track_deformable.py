@@ -15,8 +15,8 @@ segmentation (:class:`vismanip.vision.deformable_segmentation.DoughSegmenter`) a
 - ``rigid``: ICP only (:class:`vismanip.estimation.deformable_baselines.RigidTracker`);
 - ``cpd``: coherent point drift (pycpd; :class:`vismanip.estimation.deformable_baselines.CpdTracker`).
 
-All three start from the disc's rest shape (a TetGen mesh of their own, ``--mesh``; not the
-simulator's). The error of a frame is the issue's: the distance from each true surface node (the
+All three start from the object's rest shape (a mesh of their own, ``--mesh``, not the
+simulator's: TetGen for the disc, a finer structured grid for the block). The error of a frame is the issue's: the distance from each true surface node (the
 flex's boundary vertices) to the tracked surface, its median over the nodes the camera sees
 (``visible``: in front, not hidden by the dough itself or the finger) and over the others
 (``occluded``), and over the nodes that moved by more than 2 mm (the dent, where the deformation
@@ -40,9 +40,11 @@ HELP = "track the lab's dough through a simulated RGB-D sequence (FEM tracker, C
 
 # (sections, max tetrahedron volume m^3) of the tracker's disc mesh (tools/deformable_speed.py's sizes)
 MESH_SIZES = {"xs": (20, 2e-6), "s": (24, 1e-6), "m": (32, 4e-7), "l": (40, 2.2e-7)}
+# cells of the tracker's block mesh (6 tetrahedra a cell): 360, 1,152, 2,400 and 6,468 tetrahedra
+BLOCK_CELLS = {"xs": (5, 4, 3), "s": (8, 6, 4), "m": (10, 8, 5), "l": (14, 11, 7)}
 TRACKERS = ("fem", "cpd", "rigid")
 DEFORMED_M = 0.002  # a true surface node moved more than this is "deformed" (the dent), m
-SEQUENCES = ("dough-push", "dough-push-occluded")  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
+SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze")  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
 
 log = logging.getLogger(__name__)
 
@@ -52,7 +54,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sequence", required=True, choices=SEQUENCES, help="the lab sequence")
     parser.add_argument("--seed", type=int, default=0, help="the sequence's seed (finger placement, direction, depth)")
     parser.add_argument("--tracker", choices=TRACKERS, default="fem", help="the tracker")
-    parser.add_argument("--mesh", choices=tuple(MESH_SIZES), default="m", help="the tracker's mesh size (m: about 3,200 tetrahedra)")
+    parser.add_argument("--mesh", choices=tuple(MESH_SIZES), default="m",
+                        help="the tracker's mesh size (m: about 3,200 tetrahedra for the disc, 2,400 for the block)")
     parser.add_argument("--frames", type=int, default=None, metavar="N", help="track only the first N frames")
     parser.add_argument("--json", metavar="OUT", default=None, help="write the per-frame errors and timings as JSON to OUT")
     parser.add_argument("--video", metavar="MP4", default=None,
@@ -79,13 +82,16 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
     each tracked surface node's distance to the true surface (for the video), and finally the mesh."""
     from ..estimation.deformable_tracker import surface_distances
     from ..estimation.mesh_visibility import visible_nodes
-    from ..estimation.tet_mesh import disc_tet_mesh
+    from ..estimation.tet_mesh import box_tet_mesh, disc_tet_mesh
     from ..vision.deformable_segmentation import DoughSegmenter, DoughSegmenterConfig
 
-    radius, thickness = seq.script["radius_m"], seq.script["thickness_m"]
-    sections, vmax = MESH_SIZES[mesh_size]
-    mesh = disc_tet_mesh(radius_m=radius, thickness_m=thickness, centre_m=(0.0, 0.0, float(seq.mesh.nodes[:, 2].min())),
-                         sections=sections, max_volume_m3=vmax)
+    obj = seq.script["object"]
+    if obj["kind"] == "block":
+        mesh = box_tet_mesh(tuple(obj["size_m"]), BLOCK_CELLS[mesh_size], origin_m=tuple(obj["origin_m"]))
+    else:
+        sections, vmax = MESH_SIZES[mesh_size]
+        mesh = disc_tet_mesh(radius_m=obj["radius_m"], thickness_m=obj["thickness_m"], centre_m=(0.0, 0.0, obj["bottom_z_m"]),
+                             sections=sections, max_volume_m3=vmax)
     tracker = _make_tracker(tracker_name, mesh, time.thread_time)
     segmenter = DoughSegmenter(DoughSegmenterConfig(stride=4))
     s_true = seq.mesh.surface_nodes

@@ -14,6 +14,8 @@ Sequences (:data:`SEQUENCES`):
 - ``dough-push-occluded``: the same, the finger carried by an arm link (a 25 mm capsule) that
   rises from it toward the camera and hides the dent and much of the disc around it (the issue's
   "occlusion by the robot"); the same seed gives the same motion as ``dough-push``.
+- ``sponge-squeeze``: a sponge-like block (10 x 8 x 5 cm, a structured tetrahedral grid, the same
+  material) squeezed from above near its centre by a seeded 12-20 mm, held and released.
 - ``dough-push``: the finger (a 15 mm sphere) comes down at a seeded point of the disc, presses it
   by a seeded depth (9-12 mm of the 15 mm), ploughs through it in a seeded direction (30-50 mm)
   and lifts. The contact is soft (MuJoCo's), the finger does not drag the whole disc along: the
@@ -37,14 +39,14 @@ import numpy as np
 from ..camera.pinhole import PinholeCamera
 from ..config import check_positive
 from ..estimation.next_best_view import look_at_pose
-from ..estimation.tet_mesh import TetMesh, disc_tet_mesh
+from ..estimation.tet_mesh import TetMesh, box_tet_mesh, disc_tet_mesh
 from ..spatial import T_MJCAM_CAM
 from .camera import optical_pose
 from .render import Renderer
 
 __all__ = ["DoughSceneConfig", "DeformableSequence", "SEQUENCES", "dough_model_xml", "record_sequence"]
 
-SEQUENCES = ("dough-push", "dough-push-occluded")
+SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze")
 
 
 @dataclass(frozen=True)
@@ -62,6 +64,8 @@ class DoughSceneConfig:
     eye_m, target_m : where it is and what it looks at, world m.
     noise_sigma : colour noise (grey levels); depth_noise_coeff : depth noise ``coeff z^2`` (1/m).
     depth_range_m : valid depth, m (NaN outside).
+    block_size_m, block_cells, block_mass_kg : the sponge's box, its grid (6 tetrahedra a cell)
+        and mass.
     timestep_s : physics step.
     """
 
@@ -83,6 +87,9 @@ class DoughSceneConfig:
     noise_sigma: float = 2.0
     depth_noise_coeff: float = 1.6e-3
     depth_range_m: tuple[float, float] = (0.3, 4.0)
+    block_size_m: tuple[float, float, float] = (0.10, 0.08, 0.05)
+    block_cells: tuple[int, int, int] = (5, 4, 3)
+    block_mass_kg: float = 0.06
     timestep_s: float = 0.001
 
     def __post_init__(self) -> None:
@@ -130,7 +137,8 @@ ARM_LINK_M = ((0.0, 0.0, 0.03), (0.0, -0.06, 0.30))  # the arm link's axis, from
 ARM_LINK_RADIUS_M = 0.025
 
 
-def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarray, arm_link: bool = False) -> str:
+def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarray, arm_link: bool = False,
+                    mass_kg: float | None = None) -> str:
     """The MJCF of the table, the dough flex, the mocap finger (with ``arm_link``, the capsule that
     carries it; it does not collide) and the camera ``kinect``."""
     link = ""
@@ -154,7 +162,7 @@ def dough_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarra
       <geom name="finger" type="sphere" size="{cfg.finger_radius_m}" rgba="0.85 0.85 0.88 1"/>
       {link}
     </body>
-    <flexcomp name="dough" type="direct" dim="3" radius="0.0005" material="dough" mass="{cfg.mass_kg}"
+    <flexcomp name="dough" type="direct" dim="3" radius="0.0005" material="dough" mass="{cfg.mass_kg if mass_kg is None else mass_kg}"
               point="{_fmt(mesh.nodes)}" element="{_fmt(mesh.tets)}">
       <contact condim="3" solref="0.002 1" selfcollide="none"/>
       <edge equality="false"/>
@@ -174,6 +182,25 @@ def _push_script(cfg: DoughSceneConfig, rng: np.random.Generator) -> dict:
     return {"start_xy_m": start.tolist(), "press_depth_m": float(rng.uniform(0.009, 0.012)),
             "push_direction_rad": float(direction), "push_length_m": float(rng.uniform(0.03, 0.05)),
             "settle_s": 0.3, "descend_s": 0.4, "push_s": 0.6, "lift_s": 0.3}
+
+
+def _squeeze_script(cfg: DoughSceneConfig, rng: np.random.Generator) -> dict:
+    start = rng.uniform(-0.02, 0.02, size=2)
+    return {"start_xy_m": start.tolist(), "press_depth_m": float(rng.uniform(0.012, 0.020)), "push_direction_rad": 0.0,
+            "push_length_m": 0.0, "settle_s": 0.3, "descend_s": 0.5, "push_s": 0.4, "lift_s": 0.4}
+
+
+def _object(name: str, cfg: DoughSceneConfig) -> tuple[TetMesh, dict]:
+    """The simulated object's rest mesh and its description (what a tracker needs to mesh it)."""
+    z0 = 0.0005  # half a millimetre above the table
+    if name.startswith("sponge"):
+        sx, sy, sz = cfg.block_size_m
+        origin = (-sx / 2, -sy / 2, z0)
+        return box_tet_mesh(cfg.block_size_m, cfg.block_cells, origin_m=origin), {
+            "kind": "block", "size_m": list(cfg.block_size_m), "origin_m": list(origin)}
+    mesh = disc_tet_mesh(radius_m=cfg.radius_m, thickness_m=cfg.thickness_m, centre_m=(0.0, 0.0, z0),
+                         sections=cfg.sections, max_volume_m3=cfg.max_volume_m3)
+    return mesh, {"kind": "disc", "radius_m": cfg.radius_m, "thickness_m": cfg.thickness_m, "bottom_z_m": z0}
 
 
 def _finger_at(t: float, s: dict, top_z: float, radius: float) -> np.ndarray:
@@ -200,14 +227,14 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
     if name not in SEQUENCES:
         raise ValueError(f"sequence: expected one of {list(SEQUENCES)}, got {name!r}")
     rng = np.random.default_rng(seed)
-    mesh = disc_tet_mesh(radius_m=cfg.radius_m, thickness_m=cfg.thickness_m, centre_m=(0.0, 0.0, 0.0005),
-                         sections=cfg.sections, max_volume_m3=cfg.max_volume_m3)
+    mesh, obj = _object(name, cfg)
     T_wc = look_at_pose(cfg.eye_m, cfg.target_m)
-    model = mujoco.MjModel.from_xml_string(dough_model_xml(cfg, mesh, T_wc, arm_link=name.endswith("-occluded")))
+    mass = cfg.block_mass_kg if obj["kind"] == "block" else cfg.mass_kg
+    model = mujoco.MjModel.from_xml_string(dough_model_xml(cfg, mesh, T_wc, arm_link=name.endswith("-occluded"), mass_kg=mass))
     data = mujoco.MjData(model)
     if model.nflexvert != mesh.n_nodes:
         raise RuntimeError(f"flex has {model.nflexvert} vertices, the mesh {mesh.n_nodes}")
-    script = _push_script(cfg, rng)
+    script = _squeeze_script(cfg, rng) if name == "sponge-squeeze" else _push_script(cfg, rng)
     total = script["settle_s"] + script["descend_s"] + script["push_s"] + script["lift_s"]
     duration = total if duration_s is None else float(duration_s)
     top_z = float(mesh.nodes[:, 2].max())
@@ -247,4 +274,4 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
         renderer.close()
     return DeformableSequence(name=name, seed=int(seed), mesh=mesh, t_s=np.array(ts), rgb=np.stack(rgbs),
                               depth_m=np.stack(depths), x_true=np.stack(xs), finger_m=np.stack(fingers), camera=camera,
-                              T_world_cam=T_optical, script=dataclasses.asdict(cfg) | {"motion": script})
+                              T_world_cam=T_optical, script=dataclasses.asdict(cfg) | {"motion": script, "object": obj})

@@ -48,7 +48,7 @@ class DoughSegmenterConfig:
     min_pixels : fewer mask pixels than this is a failure (the object is lost).
     """
 
-    hsv_low: tuple[int, int, int] = (10, 30, 150)
+    hsv_low: tuple[int, int, int] = (10, 30, 90)  # V down to 90: the faces turned away from the light
     hsv_high: tuple[int, int, int] = (30, 120, 255)
     min_depth_m: float = 0.1
     max_depth_m: float = 3.0
