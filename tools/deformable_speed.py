@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--sizes", default="xs,s,m,l", help=f"mesh sizes among {list(MESH_SIZES)}")
     ap.add_argument("--iterations", type=int, default=None, help="non-rigid iterations per frame (default: the tracker's)")
     ap.add_argument("--cg-iterations", type=int, default=None)
-    ap.add_argument("--segmentation", choices=("full", "strip"), default="full")
+    ap.add_argument("--segmentation", default="full",
+                    help="segmentation modes to time, comma-separated among full, strip (each mesh runs once per mode)")
     ap.add_argument("--depth-noise-m", type=float, default=0.0)
     ap.add_argument("--core", type=int, default=0, help="the CPU core to pin to")
     ap.add_argument("--json", type=Path, default=None)
@@ -95,14 +96,17 @@ def main(argv: list[str] | None = None) -> int:
     config = dataclasses.replace(base, **over)
     rows = []
     stages = ("segmentation",) + STAGES
-    header = f"{'mesh':>4} {'tets':>6} {'nodes':>6} " + " ".join(f"{s[:8]:>8}" for s in stages) + \
+    header = f"{'seg':>5} {'mesh':>4} {'tets':>6} {'nodes':>6} " + " ".join(f"{s[:8]:>8}" for s in stages) + \
         f" {'total':>7} {'fps':>6} {'wall':>7} {'fps':>6} {'vis mm':>7} {'occ mm':>7}"
     print(header)
-    for name in args.sizes.split(","):
+    modes = args.segmentation.split(",")
+    if not set(modes) <= {"full", "strip"}:
+        raise SystemExit(f"--segmentation: expected full and/or strip, got {args.segmentation!r}")
+    for mode, name in [(m, n) for m in modes for n in args.sizes.split(",")]:
         sections, vmax = MESH_SIZES[name]
         mesh = disc_tet_mesh(sections=sections, max_volume_m3=vmax)
         tracker = FemTracker(mesh, config, rigid_stage=icp_rigid_stage(), clock=time.thread_time)
-        segmenter = DoughSegmenter(DoughSegmenterConfig(mode=args.segmentation, stride=4))
+        segmenter = DoughSegmenter(DoughSegmenterConfig(mode=mode, stride=4))
         times, err_vis, err_occ = [], [], []
         for k, fr in enumerate(frames):
             w_a, t_a = time.perf_counter(), time.thread_time()
@@ -118,14 +122,14 @@ def main(argv: list[str] | None = None) -> int:
             err_vis.append(float(np.median(d[vis_true[k]])))
             err_occ.append(float(np.median(d[~vis_true[k]])))
         med = {s: float(np.median([t[s] for t in times])) for s in stages + ("total", "wall")}
-        row = {"mesh": name, "n_tets": mesh.n_tets, "n_nodes": mesh.n_nodes, "n_surface_nodes": int(len(mesh.surface_nodes)),
+        row = {"segmentation": mode, "mesh": name, "n_tets": mesh.n_tets, "n_nodes": mesh.n_nodes, "n_surface_nodes": int(len(mesh.surface_nodes)),
                "median_stage_cpu_ms": {s: med[s] * 1e3 for s in stages}, "median_total_cpu_ms": med["total"] * 1e3,
                "fps_cpu": 1.0 / med["total"], "median_total_wall_ms": med["wall"] * 1e3, "fps_wall": 1.0 / med["wall"],
                "median_visible_error_m": float(np.median(err_vis)),
                "median_occluded_error_m": float(np.median(err_occ)), "max_frame_visible_error_m": float(np.max(err_vis)),
                "per_frame_visible_error_m": err_vis, "per_frame_occluded_error_m": err_occ}
         rows.append(row)
-        print(f"{name:>4} {mesh.n_tets:>6} {mesh.n_nodes:>6} " + " ".join(f"{med[s] * 1e3:8.2f}" for s in stages) +
+        print(f"{mode:>5} {name:>4} {mesh.n_tets:>6} {mesh.n_nodes:>6} " + " ".join(f"{med[s] * 1e3:8.2f}" for s in stages) +
               f" {med['total'] * 1e3:7.2f} {1 / med['total']:6.1f} {med['wall'] * 1e3:7.2f} {1 / med['wall']:6.1f} "
               f"{row['median_visible_error_m'] * 1e3:7.2f} "
               f"{row['median_occluded_error_m'] * 1e3:7.2f}")
@@ -141,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
                          "depth_noise_m": args.depth_noise_m},
                "tracker": {k: (dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v)
                            for k, v in dataclasses.asdict(config).items()},
-               "segmentation": args.segmentation, "meshes": rows}
+               "segmentation_modes": modes, "meshes": rows}
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1) + "\n")
         print(f"wrote {args.json}")
