@@ -56,6 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
     os.sched_setaffinity(0, {args.core})
+    load_start = os.getloadavg()
 
     import dataclasses
 
@@ -133,13 +134,16 @@ def main(argv: list[str] | None = None) -> int:
               f" {med['total'] * 1e3:7.2f} {1 / med['total']:6.1f} {med['wall'] * 1e3:7.2f} {1 / med['wall']:6.1f} "
               f"{row['median_visible_error_m'] * 1e3:7.2f} "
               f"{row['median_occluded_error_m'] * 1e3:7.2f}")
+    print(f"load average (1, 5, 15 min) at the start {load_start}, at the end {os.getloadavg()} on {os.cpu_count()} cores")
     print("times: ms per frame, median over frames 1..N-1: each stage and 'total' in CPU time of the one thread "
           "(time.thread_time), 'wall' the same loop's wall-clock time (inflated when other processes share the core); "
           "fps = 1 / median time; errors: true surface node to tracked surface, median over nodes, then frames")
     if args.json:
         out = {"command": "python tools/deformable_speed.py " + shlex.join(sys.argv[1:] if argv is None else argv),
                "seed": args.seed, "commit": git_commit(short=False), "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-               "machine": {"cpu": platform.processor() or platform.machine(), "pinned_core": args.core, "threads": 1},
+               "machine": {"cpu": platform.processor() or platform.machine(), "pinned_core": args.core, "threads": 1,
+                           "cores": os.cpu_count(), "load_average_1_5_15_min_at_start": list(load_start),
+                           "load_average_1_5_15_min_at_end": list(os.getloadavg())},
                "truth": {"n_tets": truth_mesh.n_tets, "description": seq.description, "frames": args.frames,
                          "camera": {"width": camera.width, "height": camera.height, "fovy_deg": 45.0},
                          "depth_noise_m": args.depth_noise_m},
