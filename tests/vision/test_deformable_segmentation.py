@@ -25,15 +25,15 @@ def test_segmentation_finds_the_dough_exactly_on_noiseless_frames(frames, mode):
     for k, fr in enumerate(rendered):
         out = seg.segment(fr.rgb, fr.depth_m, seq.camera, seq.T_world_cam)
         assert out.success
-        np.testing.assert_array_equal(out.mask, fr.mask)
+        np.testing.assert_array_equal(out.mask, fr.mask[::2, ::2])  # the classification grid
         np.testing.assert_allclose(out.cloud_world, depth_to_world(fr.depth_m, seq.camera, seq.T_world_cam, fr.mask, stride=2))
         if mode == "strip" and k > 0:  # the strip around the last contour only
-            assert not out.full and out.classified_px < 0.2 * fr.mask.size
+            assert not out.full and out.classified_px < 0.2 * fr.mask[::2, ::2].size
 
 
 def test_strip_mode_starts_again_when_the_object_jumps(frames):
     seq, rendered = frames
-    seg = DoughSegmenter(DoughSegmenterConfig(mode="strip", strip_px=3))
+    seg = DoughSegmenter(DoughSegmenterConfig(mode="strip", strip_px=6, stride=1))
     fr = rendered[0]
     seg.segment(fr.rgb, fr.depth_m, seq.camera, seq.T_world_cam)
     shifted_rgb, shifted_depth = np.roll(fr.rgb, 40, axis=1), np.roll(fr.depth_m, 40, axis=1)

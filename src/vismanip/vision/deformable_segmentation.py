@@ -17,8 +17,10 @@ A pixel is the object's when its colour is in an HSV box (OpenCV's H in [0, 180)
   measured depth (:func:`vismanip.estimation.mesh_visibility.visible_nodes`) still keeps the
   nodes it hides out of the correspondences.
 
-The cloud is the mask's pixels back-projected (``z K^-1 (u, v, 1)``, toss report eq. 14),
-every ``stride``-th row and column, in ``world`` through ``T_world_cam``.
+The image is classified on the grid of every ``stride``-th row and column only (the pixels the
+cloud is made of: the mask is that grid's, ``(ceil(H / stride), ceil(W / stride))``, and the strip's
+width ``strip_px`` is counted in full-resolution pixels); the cloud is the mask's pixels
+back-projected (``z K^-1 (u, v, 1)``, toss report eq. 14) into ``world`` through ``T_world_cam``.
 """
 
 from __future__ import annotations
@@ -44,8 +46,8 @@ class DoughSegmenterConfig:
     min_depth_m, max_depth_m : the valid depth range, m.
     mode : ``"full"`` or ``"strip"`` (module doc).
     strip_px : the strip's half-width, px (>= 1).
-    stride : back-projection subsampling (>= 1).
-    min_pixels : fewer mask pixels than this is a failure (the object is lost).
+    stride : the classification and back-projection grid: every ``stride``-th row and column (>= 1).
+    min_pixels : fewer mask pixels (on the grid) than this is a failure (the object is lost).
     """
 
     hsv_low: tuple[int, int, int] = (10, 30, 90)  # V down to 90: the faces turned away from the light
@@ -75,7 +77,8 @@ class DoughSegmenterConfig:
 
 @dataclass(frozen=True)
 class Segmentation:
-    """One frame's segmentation: ``success`` / ``reason``; ``mask`` (H, W) bool; ``cloud_world``
+    """One frame's segmentation: ``success`` / ``reason``; ``mask`` (ceil(H / stride), ceil(W /
+    stride)) bool, the object's pixels on the classification grid; ``cloud_world``
     (P, 3) m; ``classified_px`` the pixels whose colour and depth were tested; ``full`` whether
     the whole frame was classified."""
 
@@ -93,7 +96,7 @@ class DoughSegmenter:
     def __init__(self, config: DoughSegmenterConfig = DoughSegmenterConfig()) -> None:
         self.config = config
         self._mask: np.ndarray | None = None
-        k = 2 * int(config.strip_px) + 1
+        k = 2 * max(int(round(config.strip_px / config.stride)), 1) + 1  # the strip on the classification grid
         self._kernel = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
         self._rays: tuple | None = None
 
@@ -130,26 +133,28 @@ class DoughSegmenter:
             raise ValueError(f"rgb: expected ({camera.height}, {camera.width}, 3) uint8, got {rgb.shape} {rgb.dtype}")
         if depth.shape != (camera.height, camera.width):
             raise ValueError(f"depth_m: expected shape ({camera.height}, {camera.width}), got {depth.shape}")
+        st = int(cfg.stride)
+        rgb_s, depth_s = rgb[::st, ::st], depth[::st, ::st]
         full = cfg.mode == "full" or self._mask is None or not self._mask.any()
         if not full:
             m8 = self._mask.astype(np.uint8)
             outer = cv2.dilate(m8, self._kernel) > 0
             inner = cv2.erode(m8, self._kernel) > 0
             strip = outer & ~inner
-            hit = self._classify(rgb, depth, strip)
+            hit = self._classify(rgb_s, depth_s, strip)
             edge = outer & ~(cv2.erode(outer.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0)
             if (hit & edge).any():  # the contour reached the strip's outer edge: start again
                 full = True
             else:
                 mask, classified = inner | hit, int(strip.sum())
         if full:
-            mask, classified = self._classify(rgb, depth), int(depth.size)
+            mask, classified = self._classify(np.ascontiguousarray(rgb_s), depth_s), int(depth_s.size)
         self._mask = mask
         n = int(mask.sum())
         if n < cfg.min_pixels:
             return Segmentation(success=False, reason=f"object lost: {n} pixels (< {cfg.min_pixels})", mask=mask,
                                 cloud_world=np.zeros((0, 3)), classified_px=classified, full=full)
-        cloud = self._back_project(mask, depth, camera, np.asarray(T_world_cam, dtype=float))
+        cloud = self._back_project(mask, depth_s, camera, np.asarray(T_world_cam, dtype=float))
         return Segmentation(success=True, reason="", mask=mask, cloud_world=cloud, classified_px=classified, full=full)
 
     def _back_project(self, mask: np.ndarray, depth: np.ndarray, camera: PinholeCamera, T: np.ndarray) -> np.ndarray:
@@ -158,7 +163,7 @@ class DoughSegmenter:
             v, u = np.mgrid[0:camera.height:s, 0:camera.width:s]
             self._rays = ((camera, s), (u - camera.cx) / camera.fx, (v - camera.cy) / camera.fy)
         _, rx, ry = self._rays
-        m = mask[::s, ::s]
-        z = depth[::s, ::s][m]
+        m = mask
+        z = depth[m]
         pc = np.stack([rx[m] * z, ry[m] * z, z], axis=1)
         return pc @ T[:3, :3].T + T[:3, 3]
