@@ -10,6 +10,7 @@ true surface nodes and of the visible and the hidden nodes in the dent (moved > 
 and the median tracker
 time a frame (CPU time of the thread, segmentation included); then the medians over seeds. The
 JSON holds the rows (without the per-frame lists), the command, the seeds and the commit.
+``--table`` prints the README's table from the committed files instead.
 """
 
 from __future__ import annotations
@@ -26,12 +27,29 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import numpy as np
 
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+SEQUENCE_FILES = ("issue14_dough_push.json", "issue14_dough_push_occluded.json", "issue14_sponge_squeeze.json")
 KEYS = ("median_visible_error_m", "median_occluded_error_m", "median_deformed_visible_error_m",
         "median_deformed_occluded_error_m", "tracker_ms_per_frame")
 
 
 def _mm(x: float | None) -> str:
     return "-" if x is None else f"{x * 1e3:.2f}"
+
+
+def table() -> None:
+    """The README's table: the medians over seeds of each committed comparison (docs/results)."""
+    print("| sequence (seeds) | tracker | visible mm | occluded mm | dent, visible mm | dent, hidden mm | ms a frame (CPU) | file |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name in SEQUENCE_FILES:
+        f = RESULTS / name
+        if not f.exists():
+            continue
+        d = json.loads(f.read_text())
+        seeds = ", ".join(str(x) for x in d["seeds"])
+        for tracker, s in d["summary_median_over_seeds"].items():
+            print(f"| `{d['sequence']}` ({seeds}) | {tracker} | {_mm(s[KEYS[0]])} | {_mm(s[KEYS[1]])} | {_mm(s[KEYS[2]])} | "
+                  f"{_mm(s[KEYS[3]])} | {s[KEYS[4]]:.1f} | `{name}` |")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -41,7 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--trackers", nargs="+", default=["fem", "cpd", "rigid"])
     ap.add_argument("--mesh", default="m")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--table", action="store_true", help="print the README's table from docs/results and stop")
     args = ap.parse_args(argv)
+    if args.table:
+        table()
+        return 0
 
     from vismanip.commands._common import git_commit
     from vismanip.commands.track_deformable import track_sequence

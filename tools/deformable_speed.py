@@ -17,7 +17,8 @@ and warms caches), in CPU time of the thread (``time.thread_time``: what the loo
 core, whatever else runs on the machine) and the loop's wall-clock time, frames per second
 (1 / median loop time) of each, and the median error, true surface
 point (the truth's surface nodes) to tracked surface, over the visible and the occluded ones and
-over all frames. The JSON has the command, seed, commit and every number printed.
+over all frames. The JSON has the command, seed, commit and every number printed. ``--table``
+prints the README's table from the committed JSON instead.
 """
 
 from __future__ import annotations
@@ -42,6 +43,26 @@ MESH_SIZES = {"xs": (20, 2e-6), "s": (24, 1e-6), "m": (32, 4e-7), "l": (40, 2.2e
 TRUTH_MESH = (48, 1.5e-7)
 
 
+RESULT = Path(__file__).resolve().parents[1] / "docs" / "results" / "issue14_speed.json"
+
+
+def table() -> None:
+    """The README's table from docs/results/issue14_speed.json: stage times and fps per mesh."""
+    d = json.loads(RESULT.read_text())
+    load = d["machine"].get("load_average_1_5_15_min_at_start", [float("nan")])[0]
+    print(f"| segmentation | tetrahedra | segmentation | visibility | ICP | correspondences | forces | FEM solve | "
+          f"whole loop ms (CPU) | fps (CPU) | fps (wall) | visible mm | occluded mm |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in d["meshes"]:
+        st = r["median_stage_cpu_ms"]
+        print(f"| {r.get('segmentation', 'full')} | {r['n_tets']} | " + " | ".join(f"{st[k]:.1f}" for k in (
+            "segmentation", "visibility", "icp", "correspondences", "forces", "fem_solve")) +
+            f" | {r['median_total_cpu_ms']:.1f} | {r['fps_cpu']:.0f} | {r['fps_wall']:.0f} | "
+            f"{r['median_visible_error_m'] * 1e3:.2f} | {r['median_occluded_error_m'] * 1e3:.2f} |")
+    print(f"\n`{d['command']}` (seed {d['seed']}, commit {d['commit'][:7]}; one core of {d['machine'].get('cores', '?')}, "
+          f"load average {load:.1f} at the start)")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--seed", type=int, default=0)
@@ -54,7 +75,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--depth-noise-m", type=float, default=0.0)
     ap.add_argument("--core", type=int, default=0, help="the CPU core to pin to")
     ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--table", action="store_true", help="print the README's table from docs/results and stop")
     args = ap.parse_args(argv)
+    if args.table:
+        table()
+        return 0
     os.sched_setaffinity(0, {args.core})
     load_start = os.getloadavg()
 
