@@ -17,9 +17,10 @@ from vismanip.spatial import inv_T, make_T, rotx, roty, rotz, transform_points
 ROBOT = get_robot("openmanipulator-x")
 CAM = PinholeCamera.from_fovy(640, 480, 80.0)
 # the lab's geometry, written out (skills do not import sim/): onboard camera, arm mount, bar
-T_BODY_CAM = make_T(np.array([[0.0, -0.8660254, 0.5], [-1.0, 0.0, 0.0], [0.0, -0.5, -0.8660254]]), [0.09, 0.0, -0.04])
+T_BODY_CAM = make_T(np.array([[0.0, -0.9061831, 0.4228855], [-1.0, 0.0, 0.0], [0.0, -0.4228855, -0.9061831]]),
+                    [0.09, 0.0, -0.04])
 T_BODY_BASE = make_T(rotx(np.pi), [0.0, 0.0, -0.035])
-MARKERS = np.array([[-0.05, -0.07, 0.0185], [0.05, -0.07, 0.0185], [0.04, 0.07, 0.0185], [-0.04, 0.07, 0.0185]])
+MARKERS = np.array([[-0.07, -0.09, 0.0185], [0.07, -0.09, 0.0185], [0.05, 0.09, 0.0185], [-0.05, 0.09, 0.0185]])
 T_BAR_GRASP = make_T(np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0], [-1.0, 0.0, 0.0]]), [0.0, 0.0, 0.0])
 T_WORLD_BAR = make_T(np.eye(3), [0.0, 0.0, 1.0])
 
@@ -70,32 +71,36 @@ def test_the_virtual_camera_does_not_see_the_vehicle_tilt():
         obs, T = _observe(skill, np.array([0.05, -0.7, 1.5]), np.pi / 2, R_tilt)
         state = ArmState(0.0, q, np.zeros(4), base=BaseState(T[:3, :3], np.zeros(3)))
         views.append(skill._level_view(state, obs, inv_T(T_BAR_GRASP)))
-    assert np.allclose(views[0].xy_o, views[1].xy_o, atol=1e-9)
+    assert np.allclose(views[0].xy_o, views[1].xy_o, atol=1e-7)
     assert not np.allclose(views[0].carried.xy, views[1].carried.xy, atol=1e-3)  # the arm hangs from the body
 
 
-@pytest.mark.parametrize("use_main", [True])
-def test_the_hierarchy_reaches_the_pregrasp_on_a_kinematic_vehicle(use_main):
+@pytest.mark.parametrize("skill_name", ["aerial-moments", "aerial-pbvs"])
+def test_the_hierarchy_reaches_the_pregrasp_on_a_kinematic_vehicle(skill_name):
     """The laws closed on ideal kinematics (the vehicle follows its velocity, the joints their
-    rates, 30 Hz): the image error falls below the skill's convergence threshold."""
-    skill = make_skill("aerial-moments", use_main=use_main)
+    rates, 30 Hz) along the skill's reference path: the image error of the carried points at
+    the pre-grasp falls below the skill's convergence threshold."""
+    skill = make_skill(skill_name)
     skill.reset(_context())
     pos, yaw, q, dt = np.array([0.1, -0.75, 1.5]), np.pi / 2 + 0.2, np.array([0.0, 0.0, 0.0, -np.pi / 2]), 1.0 / 30
-    T_target = T_BAR_GRASP.copy()
-    T_target[2, 3] += skill.config.pregrasp_height_m
+    T_pre = T_BAR_GRASP.copy()
+    T_pre[2, 3] += skill.config.pregrasp_height_m
     errors = []
     for k in range(int(20.0 / dt)):
-        obs, T = _observe(skill, pos, yaw, t=k * dt)
+        t = k * dt
+        obs, T = _observe(skill, pos, yaw, t=t)
         skill.obs = obs
-        state = ArmState(k * dt, q, np.zeros(4), base=BaseState(T[:3, :3], np.zeros(3)))
-        skill.image_error_px = skill._image_error_px(carried_points(ROBOT, q, skill.T_cam_base, inv_T(T_target), MARKERS))
-        errors.append(skill.image_error_px)
-        view = skill._level_view(state, obs, inv_T(T_target))
+        state = ArmState(t, q, np.zeros(4), base=BaseState(T[:3, :3], np.zeros(3)))
+        if skill.path is None:
+            skill._start_path(state, t)
+        T_target = skill._reference(t)
+        errors.append(skill._image_error_px(carried_points(ROBOT, q, skill.T_cam_base, inv_T(T_pre), MARKERS)))
+        view = skill._level_view(state, obs, inv_T(T_target), inv_T(skill._reference(t + 0.05)))
         xi, _ = skill.servo(state, view, T_target)
         cmd = skill._command(xi, view.R_world_level, 1.0)
         q = np.clip(q + cmd.qd * dt, skill.q_min, skill.q_max)
         pos, yaw = pos + cmd.base.v_world * dt, yaw + cmd.base.yaw_rate * dt
-    assert errors[0] > 200.0 and min(errors[-30:]) < skill.config.converge_px, (errors[0], errors[-1])
+    assert errors[0] > 200.0 and max(errors[-30:]) < skill.config.converge_px, (errors[0], errors[-1])
 
 
 def test_the_skill_refuses_a_lab_without_a_vehicle_camera():

@@ -15,7 +15,7 @@ What the model holds (names in quotes are the model's):
   "joint1".."joint4" driven by position servos "servo_joint1".. (kp, kv, torque limited to the
   servo's stall torque); its two-finger gripper from :mod:`vismanip.sim.gripper` (actuator
   "gripper", stroke 20-75 mm) and the site "ee" at the grasp centre.
-- cameras: "onboard" on the vehicle (pitched 60 deg down, 80 deg vertical field: it
+- cameras: "onboard" on the vehicle (pitched 65 deg down, 80 deg vertical field: it
   sees the bar from about 1 m away and the workspace under the nose, where the gripper works), "hand" on the gripper (eye-in-hand, looking along the
   approach axis between the fingers), "observer" in the world (videos).
 - the target: "bar" (a free body: a cylinder, two thin end plates carrying four coloured disc
@@ -148,7 +148,7 @@ class BarConfig:
     support_offset_m: float = 0.13
     table_height_m: float = 0.9
     friction: float = 1.0
-    marker_xy_m: tuple[tuple[float, float], ...] = ((-0.05, -0.07), (0.05, -0.07), (0.04, 0.07), (-0.04, 0.07))
+    marker_xy_m: tuple[tuple[float, float], ...] = ((-0.07, -0.09), (0.07, -0.09), (0.05, 0.09), (-0.05, 0.09))
     marker_radius_m: float = 0.012
 
     def __post_init__(self) -> None:
@@ -242,7 +242,7 @@ class MountedCamera:
         return make_T(look_at_R(p, np.asarray(self.look_at_m, dtype=float), np.asarray(self.up, dtype=float)), p)
 
 
-ONBOARD = MountedCamera("onboard", position_m=(0.09, 0.0, -0.04), look_at_m=(0.6, 0.0, -0.92), fovy_deg=80.0)
+ONBOARD = MountedCamera("onboard", position_m=(0.09, 0.0, -0.04), look_at_m=(0.37, 0.0, -0.64), fovy_deg=80.0)
 HAND = MountedCamera("hand", position_m=(0.0, 0.0, -0.05), look_at_m=(0.16, 0.0, 0.0), up=(0.0, 0.0, -1.0), fovy_deg=75.0)
 
 
@@ -390,7 +390,7 @@ def _add_bar_and_stand(world, b: BarConfig) -> None:
     g.friction, g.condim = [b.friction, 0.005, 0.0001], 4
     for k, s in enumerate((-1.0, 1.0)):
         ys = [p[1] for p in b.marker_xy_m if np.sign(p[1]) == s] or [s * 0.07]
-        _geom(bar, f"bar_plate{k}", box, [0.062, 0.022, 0.0015], pos=(0.0, float(np.mean(ys)), r + 0.0015),
+        _geom(bar, f"bar_plate{k}", box, [0.082, 0.022, 0.0015], pos=(0.0, float(np.mean(ys)), r + 0.0015),
               rgba=(0.95, 0.95, 0.95, 1.0), group="bar", mass=m_plate)
     for k, p in enumerate(b.marker_points_bar):
         _geom(bar, f"bar_marker{k}", mujoco.mjtGeom.mjGEOM_CYLINDER, [b.marker_radius_m, 0.0005], pos=p,

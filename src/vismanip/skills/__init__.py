@@ -32,6 +32,7 @@ SKILLS: dict[str, tuple[str, str, str]] = {
     "grasp-first-stage": ("grasp.first_stage_skill", "FirstStageSkill", "the first stage alone (papers/001 Sec. II: --set first_stage=panoramic|epipolar|none), then holds"),
     "grasp-stereo": ("grasp.stereo", "GraspStereo", "papers/001 III-A: a box, sparse stereo model, stereo-VVS translational approach, barrier, force grasp"),
     "aerial-moments": ("aerial.moments", "AerialMoments", "multirotor + arm: image-moment task hierarchy on the onboard camera (papers/000, ARCAS)"),
+    "aerial-pbvs": ("aerial.pbvs", "AerialPBVS", "multirotor + arm: the bar-grasp experiment's position-based task hierarchy (papers/000, ARCAS)"),
     "grasp-quadric": ("grasp.quadric", "GraspQuadric", "quadric of the object by active vision (conics, robust LM, next best view), grasp on its minor axis (papers/001 III-B)"),
 }
 

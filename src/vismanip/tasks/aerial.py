@@ -65,7 +65,7 @@ class AerialBarOptions:
     record_every_s : period of the recorded attitude and CoG offsets (metrics, plots), s.
     """
 
-    duration_s: float = 30.0
+    duration_s: float = 40.0
     start_distance_m: tuple[float, float] = (0.6, 0.9)
     start_lateral_m: tuple[float, float] = (-0.2, 0.2)
     start_height_m: tuple[float, float] = (0.45, 0.6)

@@ -28,8 +28,14 @@ class PointsPose:
     reprojection_error_px: float
 
 
-def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: PinholeCamera) -> PointsPose:
+def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: PinholeCamera,
+                         prior: np.ndarray | None = None, ambiguity_ratio: float = 3.0) -> PointsPose:
     """The pose of an object from ``N >= 4`` of its points lying in one plane (module doc).
+
+    With ``prior`` (4, 4) (e.g. the last frame's pose), of the two IPPE solutions facing the
+    camera whose reprojection errors are within ``ambiguity_ratio`` of each other, the one
+    whose rotation is nearest the prior's is kept (a tracked plane does not flip between
+    frames); otherwise the lowest error.
 
     Parameters
     ----------
@@ -58,14 +64,18 @@ def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: Pinhole
         raise ValueError("points_obj: expected coplanar points at one z (the plane z = const)")
     K, dist = camera.K, np.asarray(camera.dist, dtype=float)
     n, rvecs, tvecs, _ = cv2.solvePnPGeneric(P, uv.reshape(-1, 1, 2), K, dist, flags=cv2.SOLVEPNP_IPPE)
-    best = None
+    cands = []
     for r, t in zip(rvecs[:n], tvecs[:n], strict=True):
         R = cv2.Rodrigues(r)[0]
         t = np.ravel(t)
         proj, _ = cv2.projectPoints(P, r, t, K, dist)
         err = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - uv) ** 2, axis=1))))
         facing = float(R[:, 2] @ t) < 0.0  # the plane's normal points back toward the camera
-        key = (not facing, err)
-        if best is None or key < best[0]:
-            best = (key, make_T(R, t), err)
-    return PointsPose(T_cam_obj=best[1], reprojection_error_px=best[2])
+        cands.append((not facing, err, make_T(R, t)))
+    cands.sort(key=lambda c: (c[0], c[1]))
+    best = cands[0]
+    if prior is not None:
+        R0 = np.asarray(prior, dtype=float)[:3, :3]
+        close = [c for c in cands if c[0] == best[0] and c[1] <= ambiguity_ratio * max(best[1], 1e-3)]
+        best = min(close, key=lambda c: np.arccos(np.clip((np.trace(R0.T @ c[2][:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
+    return PointsPose(T_cam_obj=best[2], reprojection_error_px=best[1])

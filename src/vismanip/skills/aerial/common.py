@@ -5,11 +5,20 @@ The phases (papers/000's bar-grasp experiment; the text gives the task hierarchy
 sequencing, which follows the usual approach of aerial grasping: pre-grasp pose, descend,
 close, lift):
 
-1. ``approach`` - servo the grasp centre to the pre-grasp pose, ``pregrasp_height_m`` above
-   the grasp along the bar's z, until the image error of the carried points stays below
-   ``converge_px`` for ``settle_s``;
+1. ``approach`` - servo the grasp centre along a reference path to the pre-grasp pose,
+   ``pregrasp_height_m`` above the grasp along the bar's z, until the image error of the
+   carried points stays below ``converge_px`` for ``settle_s``;
 2. ``descend`` - the target slides down to the grasp pose in ``descend_s``; then the same
    convergence test;
+
+The reference path. With the whole approach as one step (the carried points at the pre-grasp
+from the first image, 250-290 px away), the laws' linearisation holds nowhere near the start:
+in development runs the vehicle climbed 0.6 m and yawed 45 deg before coming back, and the arm
+hid the bar. As IBVS does for large displacements (Mezouar & Chaumette 2002, paths planned in
+the image), the target pose starts at the gripper's pose relative to the bar in the first
+image (IPPE and the arm's kinematics) and moves to the pre-grasp on a minimum-jerk profile
+(position straight, orientation by slerp); the carried points' rate along the path is fed
+forward (``e' = J xi + s_r_ref'``, so the laws take ``e + s_r_ref' / lambda``).
 3. ``close`` - the gripper closes while the servo keeps the pose, for ``close_s``;
 4. ``lift`` - the vehicle climbs at ``lift_speed_mps`` for ``lift_s`` (the arm holds), then
    ``hold`` - hover.
@@ -51,6 +60,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from ...config import check_nonnegative, check_positive
 from ...features.point import point_interaction_matrix
@@ -61,7 +71,8 @@ from ...spatial import inv_T, skew, transform_points, twist_transform
 from ..options import apply_options
 from .perception import BarMarkerTracker, BarObservation
 
-__all__ = ["AerialGraspConfig", "AerialGraspSkill", "CarriedPoints", "LevelView", "carried_points", "split_attitude"]
+__all__ = ["AerialGraspConfig", "AerialGraspSkill", "CarriedPoints", "LevelView", "REFERENCE_RATE_DT", "carried_points",
+           "split_attitude"]
 
 log = logging.getLogger(__name__)
 
@@ -76,8 +87,12 @@ class AerialGraspConfig:
     camera : the onboard camera's name.
     pregrasp_height_m : the pre-grasp pose's height above the grasp, m.
     descend_s : time for the target to slide from pre-grasp to grasp, s.
-    converge_px : image error of the carried points below which the pose counts as reached, px.
+    converge_px : image error of the carried points below which the pose counts as reached, px
+        (8 px is about 1 cm at the grasp, 0.4 m from the camera: the open jaws leave 22 mm
+        on each side of the 30 mm bar).
     settle_s : how long it must stay below, s.
+    approach_speed_mps, approach_min_s : the reference path to the pre-grasp (below) lasts
+        its length over this speed, and at least this long, s.
     approach_timeout_s : give up when the pre-grasp is not reached by then, s.
     grasp_timeout_s : give up when the grasp is not reached this long after the descent, s.
     close_s : time to close the gripper while servoing, s.
@@ -105,11 +120,13 @@ class AerialGraspConfig:
     """
 
     camera: str = "onboard"
-    pregrasp_height_m: float = 0.08
+    pregrasp_height_m: float = 0.12
     descend_s: float = 2.0
-    converge_px: float = 4.0
+    converge_px: float = 8.0
     settle_s: float = 0.3
-    approach_timeout_s: float = 20.0
+    approach_speed_mps: float = 0.15
+    approach_min_s: float = 4.0
+    approach_timeout_s: float = 30.0
     grasp_timeout_s: float = 6.0
     close_s: float = 1.0
     lift_speed_mps: float = 0.12
@@ -124,7 +141,8 @@ class AerialGraspConfig:
 
     def __post_init__(self) -> None:
         for name in ("descend_s", "converge_px", "approach_timeout_s", "grasp_timeout_s", "close_s", "lift_speed_mps",
-                     "lift_s", "lost_timeout_s", "v_max_mps", "yaw_rate_max", "qd_max", "joint_weight"):
+                     "lift_s", "lost_timeout_s", "v_max_mps", "yaw_rate_max", "qd_max", "joint_weight",
+                     "approach_speed_mps", "approach_min_s"):
             check_positive(name, getattr(self, name))
         for name in ("pregrasp_height_m", "settle_s"):
             check_nonnegative(name, getattr(self, name))
@@ -174,6 +192,8 @@ class LevelView:
     carried : the carried points in the virtual camera (``L`` with respect to q').
     L_tilt : (2N, 2) the carried points' image rate per (omega_x, omega_y), rad/s.
     R_world_level : (3, 3) ``Rz(yaw)`` now.
+    ref_rate : (2N,) the carried points' image rate due to the reference path alone, 1/s.
+    T_level_base : (4, 4) the arm's base in the level frame now.
     """
 
     xy_o: np.ndarray
@@ -183,6 +203,8 @@ class LevelView:
     carried: CarriedPoints
     L_tilt: np.ndarray
     R_world_level: np.ndarray
+    ref_rate: np.ndarray
+    T_level_base: np.ndarray
 
 
 def split_attitude(R_world_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -193,6 +215,16 @@ def split_attitude(R_world_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     c, s = np.cos(yaw), np.sin(yaw)
     Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return Rz, Rz.T @ R_world_body
+
+
+#: s, the step of the reference path's numerical rate (its feed-forward)
+REFERENCE_RATE_DT = 0.05
+
+
+def _min_jerk(u: float) -> float:
+    """The minimum-jerk profile ``10 u^3 - 15 u^4 + 6 u^5`` on [0, 1] (clipped)."""
+    u = min(max(float(u), 0.0), 1.0)
+    return u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
 
 
 class AerialGraspSkill:
@@ -246,6 +278,7 @@ class AerialGraspSkill:
         self.phases: list[tuple[float, str]] = [(0.0, "approach")]
         self.errors: dict[str, list] = {"t_s": []}
         self._last_command: JointCommand | None = None
+        self.path = None  # (t0, duration, p0, p1, slerp) of the approach's reference
         self.attitudes: deque = deque(maxlen=100)  # (t_s, R_world_body) of the last second
         self._start(context)
 
@@ -273,14 +306,17 @@ class AerialGraspSkill:
             # the servo runs at the camera's rate (its error changes with each new image): the
             # command holds between frames, as the autopilot's references hold between updates
             self._advance(t)
-            return self._last_command
-        offset = self._target_offset(t)
-        T_bar_target = self.T_bar_grasp.copy()
-        T_bar_target[:3, 3] += offset * np.array([0.0, 0.0, 1.0])
+            if self.finished:
+                return self._hover()
+            if self._last_command is not None:  # (a new phase computes its command now)
+                return self._last_command
+        if self.path is None:
+            self._start_path(state, t)
+        T_bar_target = self._reference(t)
         T_ee_bar = inv_T(T_bar_target)
         self.image_error_px = self._image_error_px(
             carried_points(self.robot, state.q, self.T_cam_base, T_ee_bar, self.points_bar))
-        view = self._level_view(state, self.obs, T_ee_bar)
+        view = self._level_view(state, self.obs, T_ee_bar, inv_T(self._reference(t + REFERENCE_RATE_DT)))
         xi, task_errors = self.servo(state, view, T_bar_target)
         self._record(t, task_errors)
         self._advance(t)
@@ -298,7 +334,8 @@ class AerialGraspSkill:
         """The recorded attitude nearest ``t_s`` (a frame's capture)."""
         return min(self.attitudes, key=lambda a: abs(a[0] - t_s))[1]
 
-    def _level_view(self, state: ArmState, obs: BarObservation, T_ee_bar: np.ndarray) -> LevelView:
+    def _level_view(self, state: ArmState, obs: BarObservation, T_ee_bar: np.ndarray,
+                    T_ee_bar_next: np.ndarray | None = None) -> LevelView:
         """The target and the carried points in the virtual camera (module doc)."""
         T_virtual_body = inv_T(self.T_body_cam)
         _, R_tilt_cap = split_attitude(self._attitude_at(obs.t_capture_s))
@@ -322,8 +359,13 @@ class AerialGraspSkill:
             # a tilt rate (omega_x, omega_y) moves a point of the body by omega x p (level frame)
             dp = R_vl @ (-skew(p))[:, :2]
             rows.append(np.array([[1.0, 0.0, -x], [0.0, 1.0, -y]]) @ dp / Z)
+        ref_rate = np.zeros(cp.xy.size)
+        if T_ee_bar_next is not None:  # the carried points' rate along the reference path
+            nxt = carried_points(self.robot, state.q, T_virtual_body @ T_level_base, T_ee_bar_next, self.points_bar)
+            ref_rate = (nxt.xy - cp.xy).ravel() / REFERENCE_RATE_DT
         return LevelView(xy_o=xy_o, Z_o=Z_o, L_o=L_o, T_level_bar=T_level_bar, carried=cp,
-                         L_tilt=np.vstack(rows), R_world_level=R_world_level)
+                         L_tilt=np.vstack(rows), R_world_level=R_world_level, ref_rate=ref_rate,
+                         T_level_base=T_level_base)
 
     # ------------------------------------------------------------------ shared machinery
     def _see(self, frames: Sequence[Frame], t: float) -> bool:
@@ -341,13 +383,28 @@ class AerialGraspSkill:
         self.obs, self.last_seen_s = obs, t
         return True
 
-    def _target_offset(self, t: float) -> float:
+    def _start_path(self, state: ArmState, t: float) -> None:
+        """The reference path from the gripper's pose relative to the bar now to the pre-grasp."""
+        T_bar_ee = inv_T(self.obs.T_cam_bar) @ self.T_cam_base @ fk(self.robot, state.q)
+        T_pre = self.T_bar_grasp.copy()
+        T_pre[2, 3] += self.config.pregrasp_height_m
+        length = float(np.linalg.norm(T_pre[:3, 3] - T_bar_ee[:3, 3]))
+        duration = max(self.config.approach_min_s, length / self.config.approach_speed_mps)
+        rots = Rotation.from_matrix(np.stack([T_bar_ee[:3, :3], T_pre[:3, :3]]))
+        self.path = (t, duration, T_bar_ee[:3, 3].copy(), T_pre[:3, 3].copy(), Slerp([0.0, 1.0], rots))
+
+    def _reference(self, t: float) -> np.ndarray:
+        """The target pose of the grasp centre in the bar frame at ``t`` (module doc)."""
+        T = self.T_bar_grasp.copy()
         h = self.config.pregrasp_height_m
         if self.phase == "approach":
-            return h
-        if self.phase == "descend":
-            return h * max(0.0, 1.0 - (t - self.phase_t0) / self.config.descend_s)
-        return 0.0
+            t0, duration, p0, p1, slerp = self.path
+            u = _min_jerk((t - t0) / duration)
+            T[:3, :3] = slerp([u]).as_matrix()[0]
+            T[:3, 3] = (1.0 - u) * p0 + u * p1
+        elif self.phase == "descend":
+            T[2, 3] += h * (1.0 - _min_jerk((t - self.phase_t0) / self.config.descend_s))
+        return T
 
     def _image_error_px(self, cp: CarriedPoints) -> float:
         uv_r = self.camera.xy_to_uv(cp.xy)
@@ -360,7 +417,10 @@ class AerialGraspSkill:
             if in_phase >= c.close_s:
                 self._enter("lift", t)
             return
-        settled = self.phase != "descend" or in_phase >= c.descend_s
+        if self.phase == "approach":
+            settled = self.path is not None and t >= self.path[0] + self.path[1]
+        else:
+            settled = self.phase != "descend" or in_phase >= c.descend_s
         if settled and self.image_error_px < c.converge_px:
             self.converged_since = t if self.converged_since is None else self.converged_since
         else:

@@ -43,17 +43,24 @@ __all__ = ["AerialMomentsConfig", "AerialMoments"]
 
 @dataclass(frozen=True)
 class AerialMomentsConfig(AerialGraspConfig):
-    """Gains (1/s) and switches of the four tasks (module doc), with the shared phases;
-    ``rank_tol`` and ``cog_rank_tol`` the relative singular-value cuts of the pseudo-inverses
+    """Gains (1/s) and switches of the four tasks (module doc), with the shared phases.
+
+    ``cog_target_x_m`` is the lecture's ``t_bar_0``: the arm's centre of gravity held this far
+    ahead of the vehicle's axis (body x), m. With ``t_bar_0 = 0`` task 3 brings the vehicle
+    right over the grasp, where the onboard camera (on the nose, 60 deg down) no longer sees
+    the bar's near markers (development runs on seed 0 lost them 12-15 s into the approach);
+    0.08 m is the offset of the arm hanging straight down (``Q_ARM_DOWN``).
+    ``rank_tol`` and ``cog_rank_tol`` are the relative singular-value cuts of the pseudo-inverses
     of tasks 1-2 and of task 3: the image points' task (8 rows on 8 velocities) is square and
     nearly singular where the arm's three pitch joints move the points alike, and its plain
     pseudo-inverse then asks for joint rates of 10^4 rad/s."""
 
-    lambda_1: float = 0.4
-    lambda_2: float = 0.4
-    lambda_3: float = 0.5
-    lambda_4: float = 0.3
+    lambda_1: float = 0.8
+    lambda_2: float = 0.8
+    lambda_3: float = 2.0
+    lambda_4: float = 0.1
     cog_rank_tol: float = 0.05
+    cog_target_x_m: float = 0.08
     rank_tol: float = 0.02
     use_main: bool = True
     use_points: bool = True
@@ -67,6 +74,12 @@ class AerialMoments(AerialGraspSkill):
     name = "aerial-moments"
     config_type = AerialMomentsConfig
 
+    def _start(self, context) -> None:
+        self.moments_undefined = 0  # cycles whose polygons had no defined s_x, s_y, alpha
+
+    def report(self):
+        return {**super().report(), "moments_undefined_cycles": self.moments_undefined}
+
     def servo(self, state, view, T_bar_target):
         c: AerialMomentsConfig = self.config
         n = self.robot.n
@@ -79,7 +92,8 @@ class AerialMoments(AerialGraspSkill):
         errors["cog_offset_m"] = float(np.linalg.norm(t_bar))
         # the CoG Jacobian loses rank as its goal is reached (the waist stops moving a CoG that
         # sits on its axis): singular values under cog_rank_tol of the largest are dropped
-        q_g = cog_task_velocity(J_t, t_bar, np.zeros(2), c.lambda_3, q_l, rank_tol=c.cog_rank_tol) if c.use_cog else q_l
+        t_bar_0 = np.array([c.cog_target_x_m, 0.0])
+        q_g = cog_task_velocity(J_t, t_bar, t_bar_0, c.lambda_3, q_l, rank_tol=c.cog_rank_tol) if c.use_cog else q_l
         D = self.D  # tasks 1 and 2 are solved for xi~ = D^-1 xi (AerialGraspConfig doc)
         xi = np.concatenate([q_g, np.zeros(4)]) / D
         # task 2: the image points, e_c = s_r - s_o; e_c' = J_c xi - Lbar_c omega_bar
@@ -87,14 +101,21 @@ class AerialMoments(AerialGraspSkill):
         Lw_c = -view.L_tilt  # the carried points' tilt term (module doc of .common)
         e_c = (cp.xy - view.xy_o).ravel()
         errors["points_error"] = float(np.linalg.norm(e_c))
-        if c.use_points:
-            xi = points_task_velocity(J_c * D, e_c, Lw_c, omega_bar, c.lambda_2, xi, rank_tol=c.rank_tol)
+        if c.use_points:  # the reference path's rate fed forward (module doc of .common)
+            e_ff = e_c + view.ref_rate / max(c.lambda_2, 1e-9)
+            xi = points_task_velocity(J_c * D, e_ff, Lw_c, omega_bar, c.lambda_2, xi, rank_tol=c.rank_tol)
         # main task: the moments, e_m = s_mr - s_mo
-        s_mr, s_mo = moment_features(cp.xy), moment_features(view.xy_o)
+        try:
+            s_mr, s_mo = moment_features(cp.xy), moment_features(view.xy_o)
+        except ValueError:  # a polygon seen with isotropic second moments: alpha, s_x, s_y undefined
+            self.moments_undefined += 1
+            errors["moments_error"] = float("nan")
+            return xi * D, errors  # the lower tasks alone this cycle
         e_m = moment_feature_error(s_mr, s_mo)
         errors["moments_error"] = float(np.linalg.norm(e_m))
         if c.use_main:
             M_r, M_o = moment_features_jacobian_xy(cp.xy), moment_features_jacobian_xy(view.xy_o)
             J_m, _ = underactuated_error_jacobian(M_r @ cp.L, M_o @ view.L_o)
-            xi = main_task_velocity(J_m * D, e_m, M_r @ Lw_c, omega_bar, c.lambda_1, xi, rank_tol=c.rank_tol)
+            e_ff = e_m + M_r @ view.ref_rate / max(c.lambda_1, 1e-9)
+            xi = main_task_velocity(J_m * D, e_ff, M_r @ Lw_c, omega_bar, c.lambda_1, xi, rank_tol=c.rank_tol)
         return xi * D, errors

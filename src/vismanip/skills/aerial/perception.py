@@ -77,6 +77,7 @@ class BarMarkerTracker:
         self.window_px = int(window_px)
         self.blob = BlobConfig(min_area_px=min_area_px)
         self.last_uv: np.ndarray | None = None
+        self.last_T: np.ndarray | None = None  # the last pose: IPPE's two solutions are told apart by it
         self.failure = ""
 
     def observe(self, frame: Frame) -> BarObservation | None:
@@ -90,11 +91,12 @@ class BarMarkerTracker:
         missing = [n for n in self.names if not found[n].found]
         if missing:
             self.failure = f"marker(s) {', '.join(missing)} not found"
-            self.last_uv = None  # search the whole image next time
+            self.last_uv = self.last_T = None  # search the whole image next time
             return None
         uv = np.array([found[n].uv for n in self.names])
         self.last_uv = uv
-        pose = coplanar_points_pose(uv, self.points, self.camera)
+        pose = coplanar_points_pose(uv, self.points, self.camera, prior=self.last_T)
+        self.last_T = pose.T_cam_obj
         p_cam = self.points @ pose.T_cam_obj[:3, :3].T + pose.T_cam_obj[:3, 3]
         if np.any(p_cam[:, 2] <= 0.0):
             self.failure = "the markers' pose puts them behind the camera"
