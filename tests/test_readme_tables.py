@@ -10,7 +10,8 @@ from contextlib import redirect_stdout
 import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
-GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py", "tools/drop_campaign.py"]
+GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py", "tools/drop_campaign.py", "tools/deformable_compare.py",
+              "tools/deformable_speed.py", "tools/executor_overhead.py"]
 
 
 def _table(tool: str) -> str:

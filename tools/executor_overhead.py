@@ -95,6 +95,22 @@ def _dispatch(executor_name: str, workers: int, trial: dict, tasks: int) -> floa
     return (stamps[-1] - stamps[0]) / (len(stamps) - 1)
 
 
+def table(path: str = "docs/results/issue17_executors.json") -> None:
+    """Print the README's table from the committed results file."""
+    d = json.loads((Path(__file__).parents[1] / path).read_text())
+    r = d["runs"]
+    print("| executor | campaign wall, 1 worker | 2 workers | speed-up 1 -> 2 (whole campaign) | speed-up (steady rate) "
+          "| time to first result, 2 workers | dispatch alone, 2 workers |")
+    print("|---|---|---|---|---|---|---|")
+    for e in ("local", "dask"):
+        print(f"| {e} | {r[f'{e}-1']['wall_s']:.1f} s | {r[f'{e}-2']['wall_s']:.1f} s | "
+              f"{d['speedup_1_to_2_workers'][e]:.2f} | {d['speedup_1_to_2_workers_steady'][e]:.2f} | "
+              f"{r[f'{e}-2']['first_result_s']:.1f} s | {d['dispatch_s_per_task'][f'{e}-2'] * 1e3:.2f} ms/task |")
+    lb, la = d["loadavg_1_5_15_before"][0], d["loadavg_1_5_15_after"][0]
+    print(f"\n`{d['command']}` (seed {d['seed']}, commit {d['commit'][:7]}; {d['cpu_count']} cores, load average "
+          f"{lb:.1f} before and {la:.1f} after: the machine was shared; identical trials on every run: {d['identical']})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--scenario", default="standard")
@@ -104,7 +120,11 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=1, help="repeat the four runs, interleaved; report their medians")
     ap.add_argument("--dispatch-tasks", type=int, default=200)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--table", action="store_true", help="print the README's table from docs/results and stop")
     args = ap.parse_args()
+    if args.table:
+        table()
+        return
     os.environ.setdefault("MUJOCO_GL", "egl")
     from vismanip.commands._common import git_commit
 

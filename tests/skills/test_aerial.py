@@ -15,7 +15,7 @@ from vismanip.skills.aerial.perception import BarObservation
 from vismanip.spatial import inv_T, make_T, rotx, roty, rotz, transform_points
 
 ROBOT = get_robot("openmanipulator-x")
-CAM = PinholeCamera.from_fovy(640, 480, 80.0)
+CAM = PinholeCamera.from_fovy(640, 480, 90.0)
 # the lab's geometry, written out (skills do not import sim/): onboard camera, arm mount, bar
 T_BODY_CAM = make_T(np.array([[0.0, -0.9061831, 0.4228855], [-1.0, 0.0, 0.0], [0.0, -0.4228855, -0.9061831]]),
                     [0.09, 0.0, -0.04])

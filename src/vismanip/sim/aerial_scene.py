@@ -15,7 +15,7 @@ What the model holds (names in quotes are the model's):
   "joint1".."joint4" driven by position servos "servo_joint1".. (kp, kv, torque limited to the
   servo's stall torque); its two-finger gripper from :mod:`vismanip.sim.gripper` (actuator
   "gripper", stroke 20-75 mm) and the site "ee" at the grasp centre.
-- cameras: "onboard" on the vehicle (pitched 65 deg down, 80 deg vertical field: it
+- cameras: "onboard" on the vehicle (pitched 65 deg down, 90 deg vertical field: it
   sees the bar from about 1 m away and the workspace under the nose, where the gripper works), "hand" on the gripper (eye-in-hand, looking along the
   approach axis between the fingers), "observer" in the world (videos).
 - the target: "bar" (a free body: a cylinder, two thin end plates carrying four coloured disc
@@ -242,7 +242,7 @@ class MountedCamera:
         return make_T(look_at_R(p, np.asarray(self.look_at_m, dtype=float), np.asarray(self.up, dtype=float)), p)
 
 
-ONBOARD = MountedCamera("onboard", position_m=(0.09, 0.0, -0.04), look_at_m=(0.37, 0.0, -0.64), fovy_deg=80.0)
+ONBOARD = MountedCamera("onboard", position_m=(0.09, 0.0, -0.04), look_at_m=(0.37, 0.0, -0.64), fovy_deg=90.0)
 HAND = MountedCamera("hand", position_m=(0.0, 0.0, -0.05), look_at_m=(0.16, 0.0, 0.0), up=(0.0, 0.0, -1.0), fovy_deg=75.0)
 
 

@@ -29,13 +29,13 @@ class PointsPose:
 
 
 def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: PinholeCamera,
-                         prior: np.ndarray | None = None, ambiguity_ratio: float = 3.0) -> PointsPose:
+                         normal_hint: np.ndarray | None = None, ambiguity_ratio: float = 3.0) -> PointsPose:
     """The pose of an object from ``N >= 4`` of its points lying in one plane (module doc).
 
-    With ``prior`` (4, 4) (e.g. the last frame's pose), of the two IPPE solutions facing the
-    camera whose reprojection errors are within ``ambiguity_ratio`` of each other, the one
-    whose rotation is nearest the prior's is kept (a tracked plane does not flip between
-    frames); otherwise the lowest error.
+    With ``normal_hint`` (3,) (the direction the plane's normal ``+z`` is known to point, in the
+    camera frame: e.g. "up" from an IMU for markers lying level), of the IPPE solutions facing
+    the camera whose reprojection errors are within ``ambiguity_ratio`` of the best, the one
+    whose normal is nearest the hint is kept; otherwise the lowest error.
 
     Parameters
     ----------
@@ -74,8 +74,8 @@ def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: Pinhole
         cands.append((not facing, err, make_T(R, t)))
     cands.sort(key=lambda c: (c[0], c[1]))
     best = cands[0]
-    if prior is not None:
-        R0 = np.asarray(prior, dtype=float)[:3, :3]
+    if normal_hint is not None:
+        hint = np.asarray(normal_hint, dtype=float)
         close = [c for c in cands if c[0] == best[0] and c[1] <= ambiguity_ratio * max(best[1], 1e-3)]
-        best = min(close, key=lambda c: np.arccos(np.clip((np.trace(R0.T @ c[2][:3, :3]) - 1.0) / 2.0, -1.0, 1.0)))
+        best = max(close, key=lambda c: float(c[2][:3, 2] @ hint))
     return PointsPose(T_cam_obj=best[2], reprojection_error_px=best[1])

@@ -5,6 +5,7 @@ Each overlay is a dict ``{"camera": name, "t_capture_s": t, "kind": kind, "data"
 - ``"click"``: data (u, v), a clicked pixel (drawn as a cross);
 - ``"box"``: data [[u0, v0], [u1, v1]], opposite corners;
 - ``"points"``: data [[u, v], ...], tracked or detected points;
+- ``"targets"``: data [[u, v], ...], where the skill wants those points (drawn as rings);
 - ``"line"``: data (a, b, c), the image line a u + b v + c = 0 (an epipolar line);
 - ``"conic"``: data, a 3 x 3 conic matrix in pixels (a projected quadric) drawn as its ellipse.
 
@@ -23,7 +24,8 @@ import numpy as np
 
 __all__ = ["draw_overlay", "overlay_drawer"]
 
-_COLOURS = {"click": (255, 40, 40), "box": (255, 200, 0), "points": (0, 255, 120), "line": (0, 200, 255), "conic": (255, 0, 255)}
+_COLOURS = {"click": (255, 40, 40), "box": (255, 200, 0), "points": (0, 255, 120), "targets": (255, 0, 255),
+            "line": (0, 200, 255), "conic": (255, 0, 255)}
 
 
 def draw_overlay(rgb: np.ndarray, kind: str, data: Any) -> np.ndarray:
@@ -39,6 +41,10 @@ def draw_overlay(rgb: np.ndarray, kind: str, data: Any) -> np.ndarray:
     elif kind == "points":
         for u, v in np.asarray(data, float).reshape(-1, 2):
             cv2.circle(rgb, (int(round(u)), int(round(v))), 2, c, -1)
+    elif kind == "targets":
+        for u, v in np.asarray(data, float).reshape(-1, 2):
+            if abs(u) < 1e4 and abs(v) < 1e4:
+                cv2.circle(rgb, (int(round(u)), int(round(v))), 7, c, 2)
     elif kind == "line":
         a, b, cc = np.asarray(data, float).ravel()[:3]
         pts = []

@@ -89,7 +89,9 @@ class AerialGraspConfig:
     descend_s : time for the target to slide from pre-grasp to grasp, s.
     converge_px : image error of the carried points below which the pose counts as reached, px
         (8 px is about 1 cm at the grasp, 0.4 m from the camera: the open jaws leave 22 mm
-        on each side of the 30 mm bar).
+        on each side of the 30 mm bar), at the pre-grasp.
+    grasp_converge_px : the same at the grasp, px (12 px, about 17 mm, is inside that margin;
+        the fingers and the arm then hide part of the near markers, which biases their centroids).
     settle_s : how long it must stay below, s.
     approach_speed_mps, approach_min_s : the reference path to the pre-grasp (below) lasts
         its length over this speed, and at least this long, s.
@@ -123,8 +125,9 @@ class AerialGraspConfig:
     pregrasp_height_m: float = 0.12
     descend_s: float = 2.0
     converge_px: float = 8.0
+    grasp_converge_px: float = 12.0
     settle_s: float = 0.3
-    approach_speed_mps: float = 0.15
+    approach_speed_mps: float = 0.1
     approach_min_s: float = 4.0
     approach_timeout_s: float = 30.0
     grasp_timeout_s: float = 6.0
@@ -140,7 +143,7 @@ class AerialGraspConfig:
     record_errors: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("descend_s", "converge_px", "approach_timeout_s", "grasp_timeout_s", "close_s", "lift_speed_mps",
+        for name in ("descend_s", "converge_px", "grasp_converge_px", "approach_timeout_s", "grasp_timeout_s", "close_s", "lift_speed_mps",
                      "lift_s", "lost_timeout_s", "v_max_mps", "yaw_rate_max", "qd_max", "joint_weight",
                      "approach_speed_mps", "approach_min_s"):
             check_positive(name, getattr(self, name))
@@ -279,6 +282,7 @@ class AerialGraspSkill:
         self.errors: dict[str, list] = {"t_s": []}
         self._last_command: JointCommand | None = None
         self.path = None  # (t0, duration, p0, p1, slerp) of the approach's reference
+        self.overlays: list[dict] = []
         self.attitudes: deque = deque(maxlen=100)  # (t_s, R_world_body) of the last second
         self._start(context)
 
@@ -314,8 +318,13 @@ class AerialGraspSkill:
             self._start_path(state, t)
         T_bar_target = self._reference(t)
         T_ee_bar = inv_T(T_bar_target)
-        self.image_error_px = self._image_error_px(
-            carried_points(self.robot, state.q, self.T_cam_base, T_ee_bar, self.points_bar))
+        cp_cam = carried_points(self.robot, state.q, self.T_cam_base, T_ee_bar, self.points_bar)
+        self.image_error_px = self._image_error_px(cp_cam)
+        if self.config.record_errors:  # what the skill saw and where it wants it, for the video
+            self.overlays += [
+                {"camera": self.config.camera, "t_capture_s": self.obs.t_capture_s, "kind": "points", "data": self.obs.uv.tolist()},
+                {"camera": self.config.camera, "t_capture_s": self.obs.t_capture_s, "kind": "targets",
+                 "data": self.camera.xy_to_uv(cp_cam.xy).tolist()}]
         view = self._level_view(state, self.obs, T_ee_bar, inv_T(self._reference(t + REFERENCE_RATE_DT)))
         xi, task_errors = self.servo(state, view, T_bar_target)
         self._record(t, task_errors)
@@ -377,7 +386,8 @@ class AerialGraspSkill:
         self.newest_index = f.index
         if self.phase in ("lift", "hold"):
             return False
-        obs = self.tracker.observe(f)
+        R_world_cam = self._attitude_at(f.t_capture_s) @ self.T_body_cam[:3, :3]
+        obs = self.tracker.observe(f, up_cam=R_world_cam.T @ np.array([0.0, 0.0, 1.0]))
         if obs is None:
             return False
         self.obs, self.last_seen_s = obs, t
@@ -421,7 +431,8 @@ class AerialGraspSkill:
             settled = self.path is not None and t >= self.path[0] + self.path[1]
         else:
             settled = self.phase != "descend" or in_phase >= c.descend_s
-        if settled and self.image_error_px < c.converge_px:
+        threshold = c.converge_px if self.phase == "approach" else c.grasp_converge_px
+        if settled and self.image_error_px < threshold:
             self.converged_since = t if self.converged_since is None else self.converged_since
         else:
             self.converged_since = None
@@ -499,4 +510,5 @@ class AerialGraspSkill:
             out[ReportKey.FAILURE_REASON] = self.failure
         if self.config.record_errors:
             out["task_errors"] = self.errors
+            out[ReportKey.OVERLAYS] = self.overlays
         return out

@@ -5,7 +5,8 @@ HSV thresholds), searched in a window around where it was in the last frame (the
 at the start and after a loss). The four centroids give the image points ``s_o`` of the
 lecture's servo (normalised coordinates, through the camera's told intrinsics) and, with the
 markers' layout on the bar (the target's model, ``SkillContext.extras["bar"]``), the bar's pose
-in the camera by IPPE (:func:`vismanip.vision.point_pose.coplanar_points_pose`): the depths
+in the camera by IPPE (:func:`vismanip.vision.point_pose.coplanar_points_pose`, its two
+solutions told apart by gravity: the bar lies level): the depths
 ``Z`` of the points for their interaction matrices, and the whole pose for the position-based
 skill.
 """
@@ -77,11 +78,14 @@ class BarMarkerTracker:
         self.window_px = int(window_px)
         self.blob = BlobConfig(min_area_px=min_area_px)
         self.last_uv: np.ndarray | None = None
-        self.last_T: np.ndarray | None = None  # the last pose: IPPE's two solutions are told apart by it
         self.failure = ""
 
-    def observe(self, frame: Frame) -> BarObservation | None:
-        """The bar in ``frame``, or None (``failure`` says why: a marker not found)."""
+    def observe(self, frame: Frame, up_cam: np.ndarray | None = None) -> BarObservation | None:
+        """The bar in ``frame``, or None (``failure`` says why: a marker not found).
+
+        ``up_cam`` (3,): the world's up in the camera frame at the capture (from the IMU): the
+        bar lies level in its cradles, so its markers' normal points up, and of IPPE's two
+        poses the one that says so is kept (at a metre the two explain the pixels alike)."""
         rois = None
         if self.last_uv is not None:
             w, h, r = self.camera.width, self.camera.height, self.window_px
@@ -91,12 +95,11 @@ class BarMarkerTracker:
         missing = [n for n in self.names if not found[n].found]
         if missing:
             self.failure = f"marker(s) {', '.join(missing)} not found"
-            self.last_uv = self.last_T = None  # search the whole image next time
+            self.last_uv = None  # search the whole image next time
             return None
         uv = np.array([found[n].uv for n in self.names])
         self.last_uv = uv
-        pose = coplanar_points_pose(uv, self.points, self.camera, prior=self.last_T)
-        self.last_T = pose.T_cam_obj
+        pose = coplanar_points_pose(uv, self.points, self.camera, normal_hint=up_cam)
         p_cam = self.points @ pose.T_cam_obj[:3, :3].T + pose.T_cam_obj[:3, 3]
         if np.any(p_cam[:, 2] <= 0.0):
             self.failure = "the markers' pose puts them behind the camera"
