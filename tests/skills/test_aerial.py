@@ -52,7 +52,8 @@ def test_split_attitude_separates_heading_and_tilt():
     assert abs(np.arctan2(Rz[1, 0], Rz[0, 0]) - 0.7) < 1e-12
 
 
-def _observe(skill, pos, yaw, R_tilt=np.eye(3), t=0.0):
+def _observe(skill, pos, yaw, R_tilt=None, t=0.0):
+    R_tilt = np.eye(3) if R_tilt is None else R_tilt
     T_world_body = make_T(rotz(yaw) @ R_tilt, pos)
     T_cam_bar = inv_T(T_world_body @ T_BODY_CAM) @ T_WORLD_BAR
     p = transform_points(T_cam_bar, MARKERS)

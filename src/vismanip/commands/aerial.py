@@ -78,19 +78,10 @@ def _table(ep, skill: str) -> Table:
 
 
 def _video(out: Path, scenario, ep) -> Path | None:
-    from ..viz.overlays import overlay_drawer
-    from ..viz.video import panel_video
+    from ..viz.overlays import episode_video
 
-    rec = ep.recording
-    if rec is None or not rec.observer:
-        return None
-    overlays = ep.skill_report.get(ReportKey.OVERLAYS) or []
-    streams = []
-    for cfg in scenario.cameras:
-        frames = rec.camera_frames.get(cfg.name, [])
-        if frames:
-            streams.append((f"{cfg.name} camera", frames, overlay_drawer(overlays, cfg.name, 1.0 / cfg.rate_hz)))
-    return panel_video(out / "episode.mp4", rec.observer, streams)
+    return episode_video(out / "episode.mp4", ep.recording, ep.skill_report.get(ReportKey.OVERLAYS) or [],
+                         [(c.name, c.rate_hz) for c in scenario.cameras])
 
 
 def _plots(out: Path, ep) -> list[Path]:

@@ -96,22 +96,13 @@ def _table(ep, skill: str) -> Table:
 
 
 def _video(out: Path, scenario, ep) -> Path | None:
-    from ..viz.overlays import overlay_drawer
-    from ..viz.video import panel_video
+    from ..viz.overlays import episode_video
 
-    rec = ep.recording
-    if rec is None or not rec.observer:
-        return None
-    overlays = ep.skill_report.get(ReportKey.OVERLAYS) or []
     opts = scenario.task_options
-    names = [opts.get("wide_camera", "wide"), opts.get("hand_camera", "hand")]
-    streams = []
-    for name in names:
-        frames = rec.camera_frames.get(name, [])
-        cfg = next((c for c in scenario.cameras if c.name == name), None)
-        if frames and cfg is not None:
-            streams.append((f"{name} camera", frames, overlay_drawer(overlays, name, 1.0 / cfg.rate_hz)))
-    return panel_video(out / "episode.mp4", rec.observer, streams)
+    rates = {c.name: c.rate_hz for c in scenario.cameras}
+    names = [n for n in (opts.get("wide_camera", "wide"), opts.get("hand_camera", "hand")) if n in rates]
+    return episode_video(out / "episode.mp4", ep.recording, ep.skill_report.get(ReportKey.OVERLAYS) or [],
+                         [(n, rates[n]) for n in names])
 
 
 def _plots(out: Path, ep) -> list[Path]:

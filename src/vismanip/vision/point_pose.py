@@ -63,7 +63,12 @@ def coplanar_points_pose(uv: np.ndarray, points_obj: np.ndarray, camera: Pinhole
     if np.ptp(P[:, 2]) > 1e-9:
         raise ValueError("points_obj: expected coplanar points at one z (the plane z = const)")
     K, dist = camera.K, np.asarray(camera.dist, dtype=float)
-    n, rvecs, tvecs, _ = cv2.solvePnPGeneric(P, uv.reshape(-1, 1, 2), K, dist, flags=cv2.SOLVEPNP_IPPE)
+    try:
+        n, rvecs, tvecs, _ = cv2.solvePnPGeneric(P, uv.reshape(-1, 1, 2), K, dist, flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error as e:  # degenerate pixels (collinear, coincident)
+        raise ValueError(f"uv: IPPE found no pose for these pixels ({e.err})") from e
+    if n < 1:
+        raise ValueError("uv: IPPE found no pose for these pixels")
     cands = []
     for r, t in zip(rvecs[:n], tvecs[:n], strict=True):
         R = cv2.Rodrigues(r)[0]

@@ -22,7 +22,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-__all__ = ["draw_overlay", "overlay_drawer"]
+__all__ = ["draw_overlay", "overlay_drawer", "episode_video"]
 
 _COLOURS = {"click": (255, 40, 40), "box": (255, 200, 0), "points": (0, 255, 120), "targets": (255, 0, 255),
             "line": (0, 200, 255), "conic": (255, 0, 255)}
@@ -82,3 +82,19 @@ def overlay_drawer(overlays: Sequence[dict], camera: str, period_s: float):
         return out
 
     return draw
+
+
+def episode_video(path, recording, overlays: Sequence[dict[str, Any]], cameras: Sequence[tuple[str, float]]):
+    """The MP4 of a recorded episode: the outside view beside each of ``cameras`` ((name, rate_hz)
+    pairs, in order; those without recorded frames are left out) with the skill's ``overlays``
+    drawn (:func:`vismanip.viz.video.panel_video`); None when nothing was recorded."""
+    from .video import panel_video
+
+    if recording is None or not recording.observer:
+        return None
+    streams = []
+    for name, rate_hz in cameras:
+        frames = recording.camera_frames.get(name, [])
+        if frames:
+            streams.append((f"{name} camera", frames, overlay_drawer(overlays, name, 1.0 / rate_hz)))
+    return panel_video(path, recording.observer, streams)

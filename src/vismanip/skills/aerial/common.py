@@ -283,6 +283,7 @@ class AerialGraspSkill:
         self._last_command: JointCommand | None = None
         self.path = None  # (t0, duration, p0, p1, slerp) of the approach's reference
         self.overlays: list[dict] = []
+        self.views_rejected = 0  # frames whose virtual view had a point behind the camera
         self.attitudes: deque = deque(maxlen=100)  # (t_s, R_world_body) of the last second
         self._start(context)
 
@@ -326,6 +327,10 @@ class AerialGraspSkill:
                 {"camera": self.config.camera, "t_capture_s": self.obs.t_capture_s, "kind": "targets",
                  "data": self.camera.xy_to_uv(cp_cam.xy).tolist()}]
         view = self._level_view(state, self.obs, T_ee_bar, inv_T(self._reference(t + REFERENCE_RATE_DT)))
+        if view is None:  # no usable view this frame: hover until the next one
+            self.views_rejected += 1
+            self._last_command = None
+            return self._hover()
         xi, task_errors = self.servo(state, view, T_bar_target)
         self._record(t, task_errors)
         self._advance(t)
@@ -344,8 +349,9 @@ class AerialGraspSkill:
         return min(self.attitudes, key=lambda a: abs(a[0] - t_s))[1]
 
     def _level_view(self, state: ArmState, obs: BarObservation, T_ee_bar: np.ndarray,
-                    T_ee_bar_next: np.ndarray | None = None) -> LevelView:
-        """The target and the carried points in the virtual camera (module doc)."""
+                    T_ee_bar_next: np.ndarray | None = None) -> LevelView | None:
+        """The target and the carried points in the virtual camera (module doc); None when a
+        point would be behind (or within 5 cm of) the virtual camera's centre."""
         T_virtual_body = inv_T(self.T_body_cam)
         _, R_tilt_cap = split_attitude(self._attitude_at(obs.t_capture_s))
         R_world_level, R_tilt = split_attitude(state.base.R_world_body)
@@ -355,12 +361,16 @@ class AerialGraspSkill:
         T_level_cam = tilt_cap @ self.T_body_cam
         T_level_bar = T_level_cam @ obs.T_cam_bar
         p_v = transform_points(T_virtual_body @ T_level_bar, self.points_bar)
+        if np.any(p_v[:, 2] <= 0.05):
+            return None  # the virtual camera would see the bar behind or at it (a strong tilt)
         xy_o, Z_o = p_v[:, :2] / p_v[:, 2:], p_v[:, 2]
         L_o = point_interaction_matrix(xy_o, Z_o) @ self.V_cam_body
         L_o[:, 3:5] = 0.0  # the virtual camera turns with the yaw rate only
         # the carried points hang from the tilted body, now
         T_level_base = tilt_now @ self.T_body_base
         cp = carried_points(self.robot, state.q, T_virtual_body @ T_level_base, T_ee_bar, self.points_bar)
+        if np.any(cp.p_cam[:, 2] <= 0.05):
+            return None  # the target pose would put the carried points behind the camera
         p_level = transform_points(T_level_base @ fk(self.robot, state.q), transform_points(T_ee_bar, self.points_bar))
         R_vl = T_virtual_body[:3, :3]
         rows = []
@@ -505,6 +515,7 @@ class AerialGraspSkill:
             "phases": self.phases,
             "t_converged_s": self.t_converged_s,
             "final_image_error_px": self.final_image_error_px,
+            "views_rejected": self.views_rejected,
         }
         if self.failure:
             out[ReportKey.FAILURE_REASON] = self.failure

@@ -63,10 +63,12 @@ class BarMarkerTracker:
     camera : the onboard camera's (told) intrinsics.
     window_px : half size of the search window around the last position, px.
     min_area_px : smallest accepted blob, px^2.
+    max_reprojection_px : largest RMS residual of the pose before the frame is refused, px (a
+        half-hidden marker's centroid moves by a few pixels; a wrong blob by many).
     """
 
     def __init__(self, marker_names, marker_points_bar, camera: PinholeCamera, window_px: int = 60,
-                 min_area_px: float = 3.0) -> None:
+                 min_area_px: float = 3.0, max_reprojection_px: float = 4.0) -> None:
         unknown = [n for n in marker_names if n not in MARKER_HSV]
         if unknown:
             raise ValueError(f"marker_names: no colour range for {unknown}; known: {sorted(MARKER_HSV)}")
@@ -78,6 +80,8 @@ class BarMarkerTracker:
         self.window_px = int(window_px)
         self.blob = BlobConfig(min_area_px=min_area_px)
         self.last_uv: np.ndarray | None = None
+        self.max_reprojection_px = float(max_reprojection_px)
+        self.rejected = 0  # frames whose four blobs did not fit the layout
         self.failure = ""
 
     def observe(self, frame: Frame, up_cam: np.ndarray | None = None) -> BarObservation | None:
@@ -99,10 +103,18 @@ class BarMarkerTracker:
             return None
         uv = np.array([found[n].uv for n in self.names])
         self.last_uv = uv
-        pose = coplanar_points_pose(uv, self.points, self.camera, normal_hint=up_cam)
+        try:
+            pose = coplanar_points_pose(uv, self.points, self.camera, normal_hint=up_cam)
+        except ValueError as e:  # degenerate blobs (e.g. two markers merged into one place)
+            self.failure = str(e)
+            return None
         p_cam = self.points @ pose.T_cam_obj[:3, :3].T + pose.T_cam_obj[:3, 3]
         if np.any(p_cam[:, 2] <= 0.0):
             self.failure = "the markers' pose puts them behind the camera"
+            return None
+        if pose.reprojection_error_px > self.max_reprojection_px:  # a blob that is not the marker
+            self.failure = f"the markers do not fit the bar's layout ({pose.reprojection_error_px:.1f} px)"
+            self.rejected += 1
             return None
         self.failure = ""
         return BarObservation(t_capture_s=frame.t_capture_s, uv=uv, xy=self.camera.uv_to_xy(uv), T_cam_bar=pose.T_cam_obj,
