@@ -86,6 +86,15 @@ def _baseline(d: dict) -> dict | None:
             "medians": {k: _median(t.get(k) for t in per) for k in METRICS}}
 
 
+def _grouped(reasons: dict[str, int]) -> dict[str, int]:
+    """Outcomes by kind: the reason text without its detail ("lost the bar (marker(s) ...)")."""
+    out: dict[str, int] = {}
+    for text, n in reasons.items():
+        key = text.split(" (")[0].split(" in ")[0]
+        out[key] = out.get(key, 0) + n
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
 def table() -> None:
     files = sorted(RESULTS.glob("issue15_*.json"))
     print("| skill (trials, seed) | variant | successes (95 % CI) | convergence time (s) | image error at the close (px) "
@@ -100,7 +109,7 @@ def table() -> None:
             m = s["medians"]
             ci = s.get("ci95")
             ci_txt = f" ({ci[0]:.2f}-{ci[1]:.2f})" if ci else ""
-            reasons = ", ".join(f"{k}: {v}" for k, v in s["reasons"].items())
+            reasons = ", ".join(f"{k}: {v}" for k, v in _grouped(s["reasons"]).items())
             print(f"| `{d['skill']}` ({d['trials']}, seed {d['seed']}) | {label} | {s['successes']}/{s['trials']}{ci_txt} | "
                   f"{_fmt(m['t_converged_s'])} | {_fmt(m['final_image_error_px'])} | {_fmt(m['grasp_offset_m'], 1000.0)} | "
                   f"{_fmt(m['max_tilt_deg'])} | {_fmt(m['max_cog_offset_m'], 100.0)} | {reasons} | `{f.name}` |")
