@@ -13,7 +13,10 @@ from vismanip.bench.campaign import run_campaign
 from vismanip.cli import main
 from vismanip.commands._common import to_jsonable
 
-ARGS = ["bench", "standard", "--skill", "oracle", "--trials", "3", "--seed", "5", "--workers", "1", "--quiet"]
+# 8 trials of about 1 s: the interrupt lands mid-campaign even when a loaded machine delays the
+# poller below by seconds (with 3 trials, a CI run on a shared machine finished before it)
+N_TRIALS = 8
+ARGS = ["bench", "standard", "--skill", "oracle", "--trials", str(N_TRIALS), "--seed", "5", "--workers", "1", "--quiet"]
 
 
 def _trials_in(path) -> int:
@@ -43,9 +46,9 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_writes_the_uninterrupted_js
     assert proc.returncode == 130, text
     assert "Traceback" not in text
     kept = _trials_in(trials)
-    assert 1 <= kept < 3, text
-    assert f"interrupted after {kept} of 3 trials; the finished trials are kept in {trials}" in text
-    assert "continue with: vismanip bench standard --skill oracle --trials 3 --seed 5 --workers 1 --quiet --json" in text
+    assert 1 <= kept < N_TRIALS, text
+    assert f"interrupted after {kept} of {N_TRIALS} trials; the finished trials are kept in {trials}" in text
+    assert f"continue with: vismanip bench standard --skill oracle --trials {N_TRIALS} --seed 5 --workers 1 --quiet --json" in text
     assert text.rstrip().endswith("--resume")
     assert not out.exists()
 
@@ -54,7 +57,7 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_writes_the_uninterrupted_js
     assert not trials.exists()  # every trial is in the results now
     assert sorted(p.name for p in tmp_path.iterdir()) == ["oracle.json"]  # no temporary file left
     resumed = json.loads(out.read_text())
-    whole = to_jsonable(run_campaign("standard", "oracle", trials=3, seed=5).as_dict())
+    whole = to_jsonable(run_campaign("standard", "oracle", trials=N_TRIALS, seed=5).as_dict())
     for d in (resumed, whole):
         for k in ("wall_s", "timing_medians", "executor", "workers", "command", "commit", "date", "vismanip_version"):
             d.pop(k, None)
