@@ -11,7 +11,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).parents[1]
 GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py", "tools/drop_campaign.py", "tools/deformable_compare.py",
-              "tools/deformable_speed.py", "tools/executor_overhead.py"]
+              "tools/deformable_speed.py", "tools/executor_overhead.py", "tools/aerial_campaigns.py"]
 
 
 def _table(tool: str) -> str:

@@ -96,7 +96,7 @@ def _grouped(reasons: dict[str, int]) -> dict[str, int]:
 
 
 def table() -> None:
-    files = sorted(RESULTS.glob("issue15_*.json"))
+    files = sorted(RESULTS.glob("issue15_*.json"), key=lambda f: ("ablation" in f.name, f.name))  # campaigns first
     print("| skill (trials, seed) | variant | successes (95 % CI) | convergence time (s) | image error at the close (px) "
           "| grasp offset (mm) | max tilt (deg) | max arm CoG offset (cm) | outcomes | file |")
     print("|---|---|---|---|---|---|---|---|---|---|")
