@@ -25,7 +25,8 @@ from ..runtime import ReportKey
 from ..sim.calibration import CALIBRATION_MODES
 
 __all__ = [
-    "campaign_with_progress", "summary_table", "write_json", "args_for_json", "to_jsonable", "console", "parse_options",
+    "campaign_with_progress", "summary_table", "write_json", "report_outputs", "args_for_json", "to_jsonable", "console",
+    "parse_options",
     "git_commit", "provenance", "check_count", "check_campaign_args", "make_output_folder",
 ]
 
@@ -48,6 +49,15 @@ def to_jsonable(obj: Any) -> Any:
     if isinstance(obj, (np.bool_,)):
         return bool(obj)
     return obj
+
+
+def report_outputs(out, video, plots) -> None:
+    """Print where a one-episode command wrote its video (None: none), plots and results."""
+    if video is not None:
+        console.print(f"video: {video}")
+    for p in plots:
+        console.print(f"plot: {p}")
+    console.print(f"results written to {out}")
 
 
 def write_json(path: str | Path, data: Any) -> Path:

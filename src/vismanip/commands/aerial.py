@@ -31,7 +31,8 @@ from ..bench.campaign import run_recorded_trial
 from ..bench.scenario import load_scenario
 from ..runtime import ReportKey
 from ..skills import skill_names
-from ._common import check_campaign_args, check_count, console, make_output_folder, parse_options, write_json
+from ._common import (check_campaign_args, check_count, console, make_output_folder, parse_options, report_outputs,
+                      write_json)
 from ._text import finish_help
 
 NAME = "aerial"
@@ -117,11 +118,5 @@ def run(args: argparse.Namespace) -> int:
     d["skill_report"] = {k: v for k, v in d["skill_report"].items() if k != ReportKey.OVERLAYS}
     write_json(out / "result.json", {"scenario": scenario.name, "skill": args.skill, "trial": args.trial, "seed": args.seed,
                                      "episode": d})
-    if not args.no_video:
-        v = _video(out, scenario, ep)
-        if v is not None:
-            console.print(f"video: {v}")
-    for p in _plots(out, ep):
-        console.print(f"plot: {p}")
-    console.print(f"results written to {out}")
+    report_outputs(out, None if args.no_video else _video(out, scenario, ep), _plots(out, ep))
     return 0

@@ -36,6 +36,7 @@ from ._common import (
     console,
     make_output_folder,
     parse_options,
+    report_outputs,
     scenario_with_objects,
     write_json,
 )
@@ -132,11 +133,5 @@ def run(args: argparse.Namespace) -> int:
     console.print(_table(ep, skill))
     write_json(out / "result.json", {"scenario": scenario.name, "skill": skill, "trial": args.trial, "seed": args.seed,
                                      "episode": ep.as_dict()})
-    if not args.no_video:
-        v = _video(out, scenario, ep)
-        if v is not None:
-            console.print(f"video: {v}")
-    for p in _plots(out, ep):
-        console.print(f"plot: {p}")
-    console.print(f"results written to {out}")
+    report_outputs(out, None if args.no_video else _video(out, scenario, ep), _plots(out, ep))
     return 0
