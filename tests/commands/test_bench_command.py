@@ -32,8 +32,12 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_writes_the_uninterrupted_js
     out = tmp_path / "oracle.json"
     trials = tmp_path / "oracle.trials.jsonl"
     # a terminal's Ctrl-C goes to the whole process group
+    # SIGINT back to its default in the child: a test run started in the background by a
+    # non-interactive shell (``.ci/run &``) inherits SIGINT ignored, and Python then never
+    # raises KeyboardInterrupt (the campaign ran to its end under such a CI run)
     proc = subprocess.Popen([sys.executable, "-m", "vismanip", *ARGS, "--json", str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while _trials_in(trials) < 1 and proc.poll() is None and time.monotonic() < deadline:
