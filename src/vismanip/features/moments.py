@@ -312,7 +312,7 @@ def moment_jacobian_xy(xy: np.ndarray, p: int, q: int) -> np.ndarray:
     """``d m_pq / d xy`` (1, 2N), columns ``(x_0, y_0, x_1, y_1, ...)`` (the slide's sum with
     the identity as the points' Jacobian)."""
     xy = _check_polygon(xy)
-    return moment_interaction_from_points(xy, np.eye(2 * len(xy)), p, q)
+    return _moment_and_gradient(xy, _check_order("p", p), _check_order("q", q))[1][None, :]
 
 
 def _oriented(xy: np.ndarray) -> tuple[np.ndarray, float]:
@@ -351,7 +351,8 @@ def _centred_and_grad(xy: np.ndarray, order: int, grad: bool = True) -> tuple[di
 
 def _moment_and_gradient(xy: np.ndarray, p: int, q: int) -> tuple[float, np.ndarray]:
     """``m_pq`` and ``d m_pq / d xy`` (2N,) from one pass over the edges: the slide's sum with
-    the identity as the points' Jacobian (as :func:`moment_jacobian_xy`), written out. Vertex
+    the identity as the points' Jacobian (:func:`moment_interaction_from_points` with
+    ``L_points = I``), written out. Vertex
     i enters edge i (as its end: ``dy_i = y_i - y_{i-1}``) and edge i+1 (as its start)."""
     sigma, ds_dx1, ds_dx0, ds_dy1, ds_dy0, dy = _edge_sigma(xy, p, q)
     dy_next, sigma_next = np.roll(dy, -1), np.roll(sigma, -1)

@@ -155,16 +155,19 @@ class AerialGraspConfig:
 class CarriedPoints:
     """The carried points in the onboard camera (module doc).
 
-    p_cam : (N, 3) m; xy : (N, 2) normalised; L : (2N, n) ``s_r' = L q'`` (rows x_0, y_0, x_1, ...).
+    p_cam : (N, 3) m; xy : (N, 2) normalised; L : (2N, n) ``s_r' = L q'`` (rows x_0, y_0, x_1, ...),
+    or None when not asked for.
     """
 
     p_cam: np.ndarray
     xy: np.ndarray
-    L: np.ndarray
+    L: np.ndarray | None
 
 
-def carried_points(robot, q: np.ndarray, T_cam_base: np.ndarray, T_ee_bar: np.ndarray, points_bar: np.ndarray) -> CarriedPoints:
-    """Project the points ``T_ee_bar p_bar`` fixed to the gripper (module doc).
+def carried_points(robot, q: np.ndarray, T_cam_base: np.ndarray, T_ee_bar: np.ndarray, points_bar: np.ndarray,
+                   with_jacobian: bool = True) -> CarriedPoints:
+    """Project the points ``T_ee_bar p_bar`` fixed to the gripper (module doc); without
+    ``with_jacobian``, ``L`` is None (the projections alone are wanted).
 
     ``L`` is the moving point's image Jacobian, ``x' = (1/Z) [[1, 0, -x], [0, 1, -y]] p_cam'``
     with ``p_cam' = R_cam_base J_v(q, p_ee) q'`` (the camera does not move with the joints).
@@ -174,6 +177,8 @@ def carried_points(robot, q: np.ndarray, T_cam_base: np.ndarray, T_ee_bar: np.nd
     p_cam = transform_points(T_cam_ee, p_ee)
     Z = p_cam[:, 2]
     xy = p_cam[:, :2] / Z[:, None]
+    if not with_jacobian:
+        return CarriedPoints(p_cam=p_cam, xy=xy, L=None)
     R = T_cam_base[:3, :3]
     rows = []
     for i, p in enumerate(p_ee):
@@ -257,7 +262,6 @@ class AerialGraspSkill:
                 raise ValueError(f"{self.name}: the task must tell extras[{key!r}] (an aerial-bar task)")
         bar = context.extras["bar"]
         self.robot = context.robot
-        self.dt = context.control_period_s
         self.camera = info.camera
         self.T_body_cam = np.asarray(info.T_body_cam, dtype=float)
         self.T_body_base = np.asarray(context.extras["T_body_base"], dtype=float)
@@ -319,7 +323,7 @@ class AerialGraspSkill:
             self._start_path(state, t)
         T_bar_target = self._reference(t)
         T_ee_bar = inv_T(T_bar_target)
-        cp_cam = carried_points(self.robot, state.q, self.T_cam_base, T_ee_bar, self.points_bar)
+        cp_cam = carried_points(self.robot, state.q, self.T_cam_base, T_ee_bar, self.points_bar, with_jacobian=False)
         self.image_error_px = self._image_error_px(cp_cam)
         if self.config.record_errors:  # what the skill saw and where it wants it, for the video
             self.overlays += [
@@ -380,7 +384,8 @@ class AerialGraspSkill:
             rows.append(np.array([[1.0, 0.0, -x], [0.0, 1.0, -y]]) @ dp / Z)
         ref_rate = np.zeros(cp.xy.size)
         if T_ee_bar_next is not None:  # the carried points' rate along the reference path
-            nxt = carried_points(self.robot, state.q, T_virtual_body @ T_level_base, T_ee_bar_next, self.points_bar)
+            nxt = carried_points(self.robot, state.q, T_virtual_body @ T_level_base, T_ee_bar_next, self.points_bar,
+                                 with_jacobian=False)
             ref_rate = (nxt.xy - cp.xy).ravel() / REFERENCE_RATE_DT
         return LevelView(xy_o=xy_o, Z_o=Z_o, L_o=L_o, T_level_bar=T_level_bar, carried=cp,
                          L_tilt=np.vstack(rows), R_world_level=R_world_level, ref_rate=ref_rate,
