@@ -20,14 +20,15 @@ from .errors import ConfigError
 
 __all__ = [
     "cache_dir",
+    "check_choice",
+    "check_interval",
+    "check_nonnegative",
+    "check_positive",
+    "check_range",
+    "check_vector",
+    "data_dir",
     "from_dict",
     "load_toml",
-    "check_positive",
-    "check_nonnegative",
-    "check_range",
-    "check_choice",
-    "check_vector",
-    "check_interval",
 ]
 
 T = TypeVar("T")
@@ -40,6 +41,14 @@ def cache_dir(kind: str) -> Path:
 
     root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
     return Path(root) / kind
+
+
+def data_dir(*parts: str) -> Path:
+    """A folder of the data shipped inside the package (``vismanip/data/...``): ``data_dir("ycb")``,
+    ``data_dir("real", "opencv_features")`` (the real datasets, each with its SOURCE.md)."""
+    from importlib import resources
+
+    return Path(str(resources.files("vismanip") / "data")).joinpath(*parts)
 
 
 def load_toml(path: str | Path) -> dict[str, Any]:

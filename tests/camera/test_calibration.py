@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
@@ -19,10 +17,11 @@ from vismanip.camera.calibration import (
     parse_board,
 )
 from vismanip.camera.pinhole import PinholeCamera
+from vismanip.config import data_dir
 from vismanip.spatial import make_T, rpy_to_R, transform_points
 from vismanip.vision.synthetic import render_planar_texture
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opencv_chessboard_stereo"
+DATA = data_dir("real", "opencv_chessboard_stereo")
 
 
 def _reference():

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
-
 import re
 
 import pytest
 
 from vismanip.commands import calibrate
+from vismanip.config import data_dir
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opencv_chessboard_stereo"
+DATA = data_dir("real", "opencv_chessboard_stereo")
 
 
 def _args(*argv: str) -> argparse.Namespace:

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from vismanip.commands import estimate_throw
+from vismanip.config import data_dir
 from vismanip.estimation.qualisys_tsv import read_ball_track, split_flights
-from vismanip.estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
+from vismanip.estimation.synthetic_throw import (
+    MonocularThrowConfig,
+    simulate_monocular_throw,
+)
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "jugglebot_mocap_ball_throws"
+DATA = data_dir("real", "jugglebot_mocap_ball_throws")
 
 
 def _args(*argv: str) -> argparse.Namespace:

@@ -1,6 +1,6 @@
 """``vismanip stereo-points``: run() on real rectified pairs (OpenCV's stereo chessboard photos).
 
-The rig is calibrated from the 13 pairs in tests/data/opencv_chessboard_stereo (SOURCE.md), a pair
+The rig is calibrated from the 13 pairs in src/vismanip/data/real/opencv_chessboard_stereo (SOURCE.md), a pair
 is rectified and written as PNGs, the command runs on them, and its JSON disparities are scored
 against the board plane (affine disparity fitted to the chessboard corners of both rectified
 views). The command is not registered in cli.py by this module's author, so run() is called
@@ -11,17 +11,16 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
+import re
 
 import cv2
 import numpy as np
-import re
-
 import pytest
 
 from vismanip.commands import stereo_points
+from vismanip.config import data_dir
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opencv_chessboard_stereo"
+DATA = data_dir("real", "opencv_chessboard_stereo")
 PAIRS = ["01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"]
 SUBPIX = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.01)
 

@@ -4,19 +4,28 @@ unbiased and with a consistent covariance on noisy data, catch-point propagation
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vismanip.config import data_dir
 from vismanip.errors import ConfigError
-from vismanip.estimation.ballistic_fit import BallisticEstimate, BallisticFitConfig, fit_points, fit_rays, refine_rays
+from vismanip.estimation.ballistic_fit import (
+    BallisticEstimate,
+    BallisticFitConfig,
+    fit_points,
+    fit_rays,
+    refine_rays,
+)
 from vismanip.estimation.ballistics import BallisticModel
 from vismanip.estimation.observations import PointObservations, RayObservations
 from vismanip.estimation.qualisys_tsv import read_ball_track, split_flights
-from vismanip.estimation.synthetic_throw import MonocularThrowConfig, simulate_monocular_throw
+from vismanip.estimation.synthetic_throw import (
+    MonocularThrowConfig,
+    simulate_monocular_throw,
+)
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "jugglebot_mocap_ball_throws"
+DATA = data_dir("real", "jugglebot_mocap_ball_throws")
 TRANSLATING = MonocularThrowConfig(side_speed_mps=0.5)  # tennis ball, k = 0.02 1/m
 
 

@@ -1,15 +1,14 @@
-"""Qualisys TSV reader on the Jugglebot slices (tests/data/jugglebot_mocap_ball_throws)."""
+"""Qualisys TSV reader on the Jugglebot slices (src/vismanip/data/real/jugglebot_mocap_ball_throws)."""
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
 
+from vismanip.config import data_dir
 from vismanip.estimation.qualisys_tsv import read_ball_track, split_flights
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "jugglebot_mocap_ball_throws"
+DATA = data_dir("real", "jugglebot_mocap_ball_throws")
 SIX = DATA / "6_throws_minimal_tracking_loss_frames_1031-1270.tsv"
 THREE = DATA / "3_throws_tracking_lost_on_each_frames_1771-1990.tsv"
 

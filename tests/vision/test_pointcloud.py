@@ -1,11 +1,9 @@
 """RGB-D path: depth -> cloud (eqs. 13-14), plane RANSAC, radius filter, FPFH+RANSAC+ICP, cup pose.
 
-Real data: PCL's test clouds (tests/data/pcl_tabletop_clouds, see SOURCE.md there).
+Real data: PCL's test clouds (src/vismanip/data/real/pcl_tabletop_clouds, see SOURCE.md there).
 """
 
 from __future__ import annotations
-
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,10 +13,20 @@ o3d = pytest.importorskip("open3d")
 from scipy.spatial.transform import Rotation  # noqa: E402
 
 from vismanip.camera.pinhole import PinholeCamera  # noqa: E402
+from vismanip.config import data_dir
 from vismanip.errors import ConfigError  # noqa: E402
-from vismanip.spatial import inv_T, look_at_R, make_T, rot_axis_angle, rotz, transform_points  # noqa: E402
+from vismanip.spatial import (  # noqa: E402
+    inv_T,
+    look_at_R,
+    make_T,
+    rot_axis_angle,
+    rotz,
+    transform_points,
+)
 from vismanip.vision.pointcloud import (  # noqa: E402
     CupPoseConfig,
+    IcpSettings,
+    RansacSettings,
     box_mask,
     compute_fpfh,
     crop_box,
@@ -29,15 +37,13 @@ from vismanip.vision.pointcloud import (  # noqa: E402
     locate_cup_rgbd,
     model_points_from_mesh,
     radius_outlier_mask,
-    IcpSettings,
-    RansacSettings,
     refine_icp,
     register_fpfh_ransac,
     segment_plane,
     voxel_downsample,
 )
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "pcl_tabletop_clouds"
+DATA = data_dir("real", "pcl_tabletop_clouds")
 # PCL test/registration/test_registration.cpp: expected ICP bun0 -> bun4 (SOURCE.md item 5)
 PCL_ICP = np.array([[0.8806, 0.036481, -0.4724, 0.03453], [-0.02354, 0.9992, 0.03326, -0.001519],
                     [0.4732, -0.01817, 0.8808, 0.04116], [0.0, 0.0, 0.0, 1.0]])

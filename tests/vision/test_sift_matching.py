@@ -1,17 +1,16 @@
 """vision.sift_matching: SIFT + ratio test + RANSAC homography on OpenCV's real sample photos.
 
-Data: tests/data/opencv_features (SOURCE.md): graf1/graf3 with the Oxford ground truth H1to3p,
+Data: src/vismanip/data/real/opencv_features (SOURCE.md): graf1/graf3 with the Oxford ground truth H1to3p,
 and box / box_in_scene.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 
+from vismanip.config import data_dir
 from vismanip.errors import ConfigError
 from vismanip.vision.sift_matching import (
     SiftConfig,
@@ -20,7 +19,7 @@ from vismanip.vision.sift_matching import (
     region_mask,
 )
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opencv_features"
+DATA = data_dir("real", "opencv_features")
 
 
 def _transfer(H, p):

@@ -1,6 +1,6 @@
 """vision.sparse_stereo: Harris + KLT sparse stereo (paper 001, Sec. III-A.1) on synthetic and real pairs.
 
-Real data: OpenCV's stereo chessboard photos (tests/data/opencv_chessboard_stereo, SOURCE.md).
+Real data: OpenCV's stereo chessboard photos (src/vismanip/data/real/opencv_chessboard_stereo, SOURCE.md).
 The rig is calibrated here from the 13 pairs (cv2.stereoCalibrate, OpenCV's stereo_calib
 flags), each pair rectified (stereoRectify + initUndistortRectifyMap). Ground truth: the board
 is a plane, so in the rectified pair its disparity is affine, ``d = a u + b v + c``; fitted to the
@@ -11,12 +11,11 @@ squares of the printed board).
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 
+from vismanip.config import data_dir
 from vismanip.errors import ConfigError
 from vismanip.spatial import inv_T, make_T
 from vismanip.vision.sparse_stereo import (
@@ -31,7 +30,7 @@ from vismanip.vision.sparse_stereo import (
     sparse_model_rectified,
 )
 
-DATA = Path(__file__).resolve().parents[1] / "data" / "opencv_chessboard_stereo"
+DATA = data_dir("real", "opencv_chessboard_stereo")
 PAIRS = ["01", "02", "03", "04", "05", "06", "07", "08", "09", "11", "12", "13", "14"]
 BOARD = (9, 6)
 SQUARE_M = 0.025

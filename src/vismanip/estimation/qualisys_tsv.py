@@ -1,6 +1,6 @@
 """Reader for Qualisys motion-capture TSV exports with an unlabelled ball marker.
 
-Format (as in ``tests/data/jugglebot_mocap_ball_throws/SOURCE.md``): header lines
+Format (as in ``src/vismanip/data/real/jugglebot_mocap_ball_throws/SOURCE.md``): header lines
 ``KEY<TAB>value...`` (``NO_OF_FRAMES``, ``FREQUENCY``, ``MARKER_NAMES``, ...), then a column header
 line starting ``Frame<TAB>Time``, then one row per frame: frame number, time (s) and X Y Z per
 marker in **millimetres**; ``0 0 0`` means "not tracked". The labelled markers are named in

@@ -24,12 +24,11 @@ import hashlib
 import logging
 import os
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
-from ..config import cache_dir
+from ..config import cache_dir, data_dir
 from ..errors import ConfigError
 
 __all__ = [
@@ -122,10 +121,6 @@ class ObjectModel:
         return float(np.hypot(self.vertices[:, 0], self.vertices[:, 1]).max())
 
 
-def _data_dir() -> Path:
-    return Path(str(resources.files("vismanip") / "data"))
-
-
 def procedural_texture(seed: int, size: int = 512, base_rgb=(235, 235, 230)) -> np.ndarray:
     """A label print: coloured rectangles, discs and thin stripes on a light ground.
 
@@ -197,7 +192,7 @@ def ycb_object(name: str) -> ObjectModel:
     """The built-in YCB object ``name`` (one of :data:`YCB_OBJECTS`)."""
     if name not in YCB_MASSES_KG:
         raise ValueError(f"ycb_object: unknown object {name!r}; expected one of {list(YCB_OBJECTS)}")
-    folder = _data_dir() / "ycb" / name
+    folder = data_dir() / "ycb" / name
     v, f, uv = _read_obj_with_uv(folder / "visual.obj")
     parts = tuple(_read_stl_vertices(p) for p in sorted(folder.glob("contact*.stl"), key=lambda p: int(p.stem[7:])))
     look, rgba = _YCB_LOOK[name]
@@ -205,7 +200,7 @@ def ycb_object(name: str) -> ObjectModel:
     if look == "procedural":
         texture = procedural_texture(int(hashlib.sha1(name.encode()).hexdigest()[:8], 16))
     elif look is not None:
-        texture = _read_png(_data_dir() / "textures" / look)
+        texture = _read_png(data_dir() / "textures" / look)
     if texture is not None:
         rgba = (1.0, 1.0, 1.0, 1.0)
     return ObjectModel(
