@@ -141,6 +141,11 @@ def test_bench_all_writes_one_table_one_json_and_one_plot(tmp_path, capsys):
         assert r["trials"] == 1 and 0.0 <= r["ci95"][0] <= r["success_rate"] <= r["ci95"][1] <= 1.0
         assert r["wall_s_per_episode_median"] > 0 and r["error_label"] == "catch error"
     assert d["per_trial"]["standard/oracle"][0]["index"] == 0
+    # the second panel: the real-data checks against their published values
+    assert "real data" in text
+    assert {c["group"] for c in d["real_data"]} == {"chessboard calibration", "feature matching", "point-cloud registration",
+                                                    "mocap throw prediction"}
+    assert all(c["passed"] for c in d["real_data"]), [c for c in d["real_data"] if not c["passed"]]
     assert (tmp_path / "board.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not folder.exists()  # every trial is in the results now
     assert sorted(p.name for p in tmp_path.iterdir()) == ["board.json", "board.png"]
@@ -151,6 +156,7 @@ def test_bench_all_writes_one_table_one_json_and_one_plot(tmp_path, capsys):
     (["bench", "--all", "--skill", "oracle"], "--skill: not with --all"),
     (["bench", "--all", "--only", "nowhere/*"], "--only: 'nowhere/*' matches no SCENARIO/SKILL"),
     (["bench", "standard", "--only", "standard/*"], "--only: only with --all, got 'standard/*'"),
+    (["bench", "standard", "--no-real-data"], "--no-real-data: only with --all"),
     (["bench"], "SCENARIO: expected a scenario name or TOML path (or --all for every scenario), got none"),
 ])
 def test_bench_all_refuses_what_does_not_fit_it(argv, message, capsys):

@@ -26,6 +26,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -38,11 +39,12 @@ __all__ = [
     "CalibrationResult",
     "CornerOptions",
     "board_object_points",
-    "find_chessboard_corners",
     "calibrate_chessboard",
     "calibrate_from_points",
-    "parse_board",
     "chessboard_image",
+    "find_chessboard_corners",
+    "parse_board",
+    "read_opencv_storage",
 ]
 
 log = logging.getLogger(__name__)
@@ -253,6 +255,34 @@ def chessboard_image(board: tuple[int, int], square_px: int, margin_squares: flo
     cells = np.where((ii + jj) % 2 == 0, 0, 255).astype(np.uint8)
     img = np.kron(cells, np.ones((s, s), np.uint8))
     return np.pad(img, m, constant_values=255)
+
+
+def read_opencv_storage(path: str | Path, keys: Sequence[str]) -> dict[str, np.ndarray | float]:
+    """The named entries of an OpenCV FileStorage file (the YAML or XML that OpenCV's calibration
+    samples write): a matrix entry as an array, a number as a float.
+
+    Raises
+    ------
+    ValueError
+        When ``path`` is not a file OpenCV can read, or an entry of ``keys`` is missing (named).
+    """
+    p = Path(path)
+    try:
+        fs = cv2.FileStorage(str(p), cv2.FILE_STORAGE_READ) if p.is_file() else None
+    except (cv2.error, SystemError):  # OpenCV raises on a file that is not FileStorage YAML/XML/JSON
+        fs = None
+    if fs is None or not fs.isOpened():
+        raise ValueError(f"{p}: not a readable OpenCV FileStorage file")
+    try:
+        out: dict[str, np.ndarray | float] = {}
+        for key in keys:
+            node = fs.getNode(key)
+            if node.empty():
+                raise ValueError(f"{p}: has no entry {key!r}")
+            out[key] = float(node.real()) if node.isReal() or node.isInt() else np.asarray(node.mat(), float)
+        return out
+    finally:
+        fs.release()
 
 
 def _to_gray(image: np.ndarray, index: int) -> np.ndarray:

@@ -26,7 +26,11 @@ with ``--workers`` processes, or with ``--scheduler tcp://HOST:PORT`` on a runni
 oracles included and labelled), the same trials for every skill of a scenario; one table (success
 with its Wilson interval, the task's median headline distance, compute per frame, wall time per
 episode) and, with ``--json OUT.json``, the plot of the rates ``OUT.png`` (``--only`` picks
-entries by ``SCENARIO/SKILL`` patterns)::
+entries by ``SCENARIO/SKILL`` patterns). Its second panel (a second table, ``real_data`` in the
+JSON, the plot's lower panel) checks the package's front ends on the real datasets it ships
+against their published values: chessboard calibration against OpenCV's, SIFT homography against
+the Oxford ground truth, ICP, plane RANSAC and outlier removal against PCL's tests, and throw
+prediction on motion-capture throws (``--no-real-data`` leaves it out)::
 
     vismanip bench --all --trials 20 --seed 0 --workers 2 --json leaderboard.json
     vismanip bench --all --only 'standard/*' --only '*/oracle' --trials 5
@@ -71,6 +75,8 @@ def register(parser: argparse.ArgumentParser) -> None:
         "scenario", metavar="SCENARIO", nargs="?", default=None,
         help=f"a shipped scenario ({', '.join(scenario_names())}) or the path of a scenario TOML file",
     )
+    parser.add_argument("--no-real-data", action="store_true",
+                        help="with --all: leave out the second panel (the real-data checks against published values, about 5 s)")
     parser.add_argument("--all", action="store_true",
                         help="the leaderboard: every installed skill on every shipped scenario it applies to (oracles "
                         "included and labelled), the same trials for every skill of a scenario; one table, and with "
@@ -177,6 +183,8 @@ def run(args: argparse.Namespace) -> int:
         return _run_all(args)
     if args.only:
         raise ValueError(f"--only: only with --all, got {args.only[0]!r}")
+    if args.no_real_data:
+        raise ValueError("--no-real-data: only with --all")
     if args.scenario is None:
         raise ValueError("SCENARIO: expected a scenario name or TOML path (or --all for every scenario), got none")
     scenario = with_calibration(scenario_with_objects(load_scenario(args.scenario), args), args)
@@ -242,14 +250,20 @@ def _run_all(args: argparse.Namespace) -> int:
             per_trial[entry.name] = [{k: t[k] for k in ("index", "success", "reason", "outcome", "error_m")}
                                      for t in result.as_dict()["per_trial"]]
     console.print(leaderboard_table(rows, args.trials, args.seed))
+    checks = []
+    if not args.no_real_data:
+        from ..bench.real_data import run_real_data_checks
+
+        checks = [c.as_dict() for c in run_real_data_checks()]
+        console.print(real_data_table(checks))
     if args.json:
         from ..viz.leaderboard import plot_leaderboard
 
         plot = plot_leaderboard(Path(args.json).with_suffix(".png"), rows,
-                                title=f"vismanip bench --all: {args.trials} trials per entry, seed {args.seed}")
+                                title=f"vismanip bench --all: {args.trials} trials per entry, seed {args.seed}", real_data=checks)
         path = write_json(args.json, {**provenance(), "trials": args.trials, "seed": args.seed,
                                       "executor": executor.as_dict(), "plot": plot.name, "leaderboard": rows,
-                                      "per_trial": per_trial})
+                                      "real_data": checks, "per_trial": per_trial})
         for entry in entries:  # every trial is in the results now
             (folder / f"{entry.scenario}--{entry.skill}.trials.jsonl").unlink(missing_ok=True)
         if folder.is_dir() and not any(folder.iterdir()):
@@ -262,6 +276,22 @@ def trials_folder_for(json_path) -> Path:
     """Where ``--all --json OUT.json`` keeps each entry's trials file: ``OUT.trials/``."""
     p = Path(json_path)
     return p.with_name((p.stem if p.suffix == ".json" else p.name) + ".trials")
+
+
+def real_data_table(checks: list[dict]) -> Table:
+    """The leaderboard's second panel as a table: each real-data check's measured value against
+    its published reference (:mod:`vismanip.bench.real_data`)."""
+    t = Table(title="real data: the package's front ends against published values")
+    t.caption = ("pass: |measured - reference| <= tolerance (the publisher's, else the package tests' bound); "
+                 "where each reference is published: the JSON's real_data")
+    for name, justify in (("check", "left"), ("measured", "right"), ("reference", "right"), ("tolerance", "right"),
+                          ("pass", "center")):
+        t.add_column(name, justify=justify)
+    for c in checks:
+        unit = "" if c["unit"] == "1" else f" {c['unit']}"
+        t.add_row(f"{c['group']}: {c['quantity']}", f"{c['measured']:.5g}{unit}", f"{c['reference']:.5g}{unit}",
+                  f"{c['tolerance']:.3g}{unit}", "yes" if c["passed"] else "NO")
+    return t
 
 
 def leaderboard_table(rows: list[dict], trials: int, seed: int) -> Table:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 
-__all__ = ["as_gray"]
+__all__ = ["as_gray", "read_gray"]
 
 
 def as_gray(name: str, image: np.ndarray) -> np.ndarray:
@@ -24,3 +26,15 @@ def as_gray(name: str, image: np.ndarray) -> np.ndarray:
     if img.ndim == 3 and img.shape[2] == 3:
         return cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
     raise ValueError(f"{name}: expected shape (H, W) or (H, W, 3), got {img.shape}")
+
+
+def read_gray(path: str | Path) -> np.ndarray:
+    """The image file ``path`` (PNG, JPEG, anything OpenCV reads) as a (H, W) uint8 grey image.
+
+    Raises ValueError naming ``path`` when it is not a file or not an image OpenCV can read.
+    """
+    p = Path(path)
+    img = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) if p.is_file() else None
+    if img is None:
+        raise ValueError(f"{p}: {'not an image OpenCV can read' if p.is_file() else 'no such file'}")
+    return img

@@ -4,13 +4,28 @@ workspace crop (sec. II.5.2). Points are rows, (N, 3), metres."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 
 from ...camera.pinhole import PinholeCamera
-from ._open3d import _check_points
+from ._open3d import _check_points, _o3d
 
-__all__ = ["depth_to_points", "box_mask", "crop_box"]
+__all__ = ["box_mask", "crop_box", "depth_to_points", "read_points"]
+
+
+def read_points(path: str | Path) -> np.ndarray:
+    """The points of a point-cloud file (PCD, PLY, XYZ: what Open3D reads), (N, 3), in its units.
+
+    Raises ValueError naming ``path`` when it is not a file or holds no points.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{p}: no such point-cloud file")
+    points = np.asarray(_o3d().io.read_point_cloud(str(p)).points, dtype=float)
+    if len(points) == 0:
+        raise ValueError(f"{p}: no points read (not a point-cloud format Open3D reads, or empty)")
+    return points
 
 
 # ---------------------------------------------------------------------------- eqs. 13-14
