@@ -97,3 +97,36 @@ def test_the_sponge_is_a_block_on_the_table():
     np.testing.assert_allclose(hi - lo, seq.script["block_size_m"])
     # under its own weight (60 g) it settles by less than a millimetre before the finger arrives
     assert np.abs(seq.x_true[-1] - seq.mesh.nodes).max() < 1e-3
+
+
+def test_the_lifted_flap_rises_by_centimetres_and_the_rest_stays():
+    # 1.0 s of dough-lift at 160 x 120: gripped at 0.55 s, the flap is about half-way up
+    seq = record_sequence("dough-lift", 2, DoughSceneConfig(width=160, height=120), duration_s=1.0)
+    motion = seq.script["motion"]
+    held = np.concatenate(motion["grip_nodes"])
+    assert len(held) >= 4 and seq.finger2_m.shape == seq.finger_m.shape
+    rise = seq.x_true[-1][:, 2] - seq.mesh.nodes[:, 2]
+    assert rise[held].min() > 0.02  # the held rim is centimetres up
+    # and the nodes far from the grip stay on the table
+    grip_xy = seq.finger_m[-1][:2]
+    far = np.linalg.norm(seq.mesh.nodes[:, :2] - grip_xy, axis=1) > 0.15
+    assert np.abs(rise[far]).max() < 0.003
+
+
+@pytest.mark.parametrize("name", ["dough-pinch", "dough-stretch"])
+def test_the_gripping_scripts_are_seeded_and_start_above_the_dough(name):
+    from vismanip.sim.deformable_scene import _fingers_at, _grip_script
+
+    cfg = DoughSceneConfig()
+    a = _grip_script(name, cfg, np.random.default_rng(5), 0.0155)
+    b = _grip_script(name, cfg, np.random.default_rng(5), 0.0155)
+    c = _grip_script(name, cfg, np.random.default_rng(6), 0.0155)
+    assert a == b and a != c
+    p1, p2 = _fingers_at(0.0, a["keyframes"])
+    assert min(p1[2], p2[2]) > 0.0155 + cfg.grip_finger_radius_m  # in the air before the grip
+    q1, q2 = _fingers_at(a["grip_s"], a["keyframes"])
+    assert q1[2] < 0.0155 + cfg.grip_finger_radius_m  # pressed in at the grip
+    later = [_fingers_at(t, a["keyframes"])[1] for t in np.linspace(a["grip_s"], a["end_s"], 50)]
+    assert max(np.linalg.norm(p - q2) for p in later) > 0.03  # centimetres of motion after it
+    with pytest.raises(ValueError, match="sequence: expected one of"):
+        _grip_script("dough-fold", cfg, np.random.default_rng(0), 0.0155)

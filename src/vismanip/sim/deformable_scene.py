@@ -21,6 +21,25 @@ Sequences (:data:`SEQUENCES`):
   and lifts. The contact is soft (MuJoCo's), the finger does not drag the whole disc along: the
   deformation is a travelling dent of up to about 12 mm, the rest of the disc stays put.
 
+The gripping sequences (:data:`GRIP_SEQUENCES`) have two fingertips (10 mm spheres on finger
+links) under a wrist and forearm (mocap, non-colliding: the robot that hides part of the dough
+from the camera). The fingers come down at seeded places, press 5 mm into the dough and hold it:
+the pinched dough sticks to the pads, modelled by MuJoCo ``connect`` constraints, activated at the
+grip, from each node within a few millimetres of a fingertip's axis to that fingertip (soft
+contact and friction alone do not hold a flex). Then:
+
+- ``dough-pinch``: the fingers grip the top of the disc near its edge (a seeded angle, 15-25 mm
+  in), 60-80 mm apart, close to 15-25 mm (the dough between them is squeezed into a ridge), lift
+  the pinch by 25-40 mm and drag the whole disc by 60-90 mm in a seeded direction in 0.3 s (fast
+  rigid motion, up to about 0.5 m/s).
+- ``dough-stretch``: one finger holds the disc near its centre (within 0.3 radii, opposite the
+  pull), the other, on the hand, grips it 20 mm inside the edge and pulls it outward by 35-55 mm
+  (the disc stretches between them); then both carry it by 50-80 mm in a seeded direction in
+  0.25 s.
+- ``dough-lift``: both fingers (40 mm apart) grip the rim on the far half of the disc (its top
+  face turns toward the camera; each holds the nodes within 24 mm of its axis) and lift the flap
+  by 50-80 mm while folding it 20-50 mm toward the centre.
+
 The sensor (lecture 000, slide 36/54: "RGB-D sensor"): the lab's renderer
 (:class:`vismanip.sim.render.Renderer`) at 30 Hz, with the depth noise of the lab's camera model
 (:class:`vismanip.sim.camera.SimCamera`: ``sigma = depth_noise_coeff z^2``, NaN outside the depth
@@ -46,7 +65,8 @@ from .render import Renderer
 
 __all__ = ["DoughSceneConfig", "DeformableSequence", "SEQUENCES", "dough_model_xml", "record_sequence"]
 
-SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze")
+SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze", "dough-pinch", "dough-stretch", "dough-lift")
+GRIP_SEQUENCES = ("dough-pinch", "dough-stretch", "dough-lift")  # two fingers that hold the dough (grip_model_xml)
 
 
 @dataclass(frozen=True)
@@ -67,6 +87,7 @@ class DoughSceneConfig:
     block_size_m, block_cells, block_mass_kg : the sponge's box, its grid (6 tetrahedra a cell)
         and mass.
     timestep_s : physics step.
+    grip_finger_radius_m : the two fingertips of the gripping sequences (a Panda finger's pad).
     """
 
     radius_m: float = 0.125
@@ -91,10 +112,11 @@ class DoughSceneConfig:
     block_cells: tuple[int, int, int] = (5, 4, 3)
     block_mass_kg: float = 0.06
     timestep_s: float = 0.001
+    grip_finger_radius_m: float = 0.01
 
     def __post_init__(self) -> None:
         for name in ("radius_m", "thickness_m", "max_volume_m3", "young_modulus_pa", "mass_kg", "finger_radius_m",
-                     "fovy_deg", "rate_hz", "timestep_s"):
+                     "fovy_deg", "rate_hz", "timestep_s", "grip_finger_radius_m"):
             check_positive(f"DoughSceneConfig.{name}", getattr(self, name))
         if not 0.0 <= self.poisson_ratio < 0.5:
             raise ValueError(f"DoughSceneConfig.poisson_ratio: expected a value in [0, 0.5), got {self.poisson_ratio!r}")
@@ -114,6 +136,7 @@ class DeformableSequence:
     finger_m : (T, 3) the finger's centre, world, m.
     camera, T_world_cam : the sensor (fixed, calibrated).
     script : the seeded parameters of the motion.
+    finger2_m : (T, 3) the second finger's centre (the gripping sequences), world, m; else None.
     """
 
     name: str
@@ -127,6 +150,7 @@ class DeformableSequence:
     camera: PinholeCamera
     T_world_cam: np.ndarray
     script: dict
+    finger2_m: np.ndarray | None = None
 
 
 def _fmt(a: np.ndarray) -> str:
@@ -222,10 +246,163 @@ def _finger_at(t: float, s: dict, top_z: float, radius: float) -> np.ndarray:
     return np.r_[end, low + (high - low) * min((t - t3) / s["lift_s"], 1.0)] if t < t4 else np.r_[end, high]
 
 
+GRIP_HAND_M = 0.07  # the wrist above the fingertips, m
+GRIP_ARM_M = (0.0, 0.05, 0.2)  # the forearm from the wrist, up and away from the camera, m
+GRIP_ARM_RADIUS_M = 0.022
+GRIP_REACH_M = 0.007  # a fingertip holds the nodes within its radius and this of its axis, m (the lift: 14 mm)
+
+
+def _ring(angle: float, radius: float) -> np.ndarray:
+    return radius * np.array([np.cos(angle), np.sin(angle)])
+
+
+def _grip_script(name: str, cfg: DoughSceneConfig, rng: np.random.Generator, top_z: float) -> dict:
+    """The seeded keyframes of a gripping sequence: times (s) and both fingertips' centres (world, m).
+
+    The fingers come down 30 mm above their grip points, press 5 mm into the dough, grip (at
+    ``grip_s``) and then move as each sequence says (module doc); between keyframes the motion
+    is a smoothstep (zero velocity at each keyframe)."""
+    R, rf = cfg.radius_m, cfg.grip_finger_radius_m
+    press = 0.005
+    z_grip = top_z + rf - press
+    # the flap is lifted on the far half of the disc (its top face turns toward the camera)
+    a = float(rng.uniform(np.pi / 6, 5 * np.pi / 6) if name == "dough-lift" else rng.uniform(0, 2 * np.pi))
+    tangent = np.array([-np.sin(a), np.cos(a)])
+    radial = np.array([np.cos(a), np.sin(a)])
+    params: dict = {"grip_angle_rad": a}
+    if name == "dough-pinch":
+        r, gap0, gap1 = R - rng.uniform(0.015, 0.025), rng.uniform(0.06, 0.08), rng.uniform(0.015, 0.025)
+        lift, drag_dir, drag = rng.uniform(0.025, 0.04), rng.uniform(0, 2 * np.pi), rng.uniform(0.06, 0.09)
+        c = _ring(a, r)
+        d = drag * np.array([np.cos(drag_dir), np.sin(drag_dir)])
+        f1 = [c + gap0 / 2 * tangent, c + gap0 / 2 * tangent, c + gap1 / 2 * tangent, c + gap1 / 2 * tangent,
+              c + gap1 / 2 * tangent + d]
+        f2 = [c - gap0 / 2 * tangent, c - gap0 / 2 * tangent, c - gap1 / 2 * tangent, c - gap1 / 2 * tangent,
+              c - gap1 / 2 * tangent + d]
+        zs = [z_grip + 0.03, z_grip, z_grip, z_grip + lift, z_grip + lift]
+        times = [0.3, 0.55, 0.95, 1.3, 1.6]
+        params |= {"grip_radius_m": r, "gap_open_m": gap0, "gap_closed_m": gap1, "lift_m": lift,
+                   "drag_direction_rad": drag_dir, "drag_m": drag}
+        end = 1.9
+    elif name == "dough-stretch":
+        r1, r2 = rng.uniform(0.0, 0.3) * R, R - 0.02
+        pull, move_dir, move = rng.uniform(0.035, 0.055), rng.uniform(0, 2 * np.pi), rng.uniform(0.05, 0.08)
+        p1, p2 = -r1 * radial, r2 * radial
+        m = move * np.array([np.cos(move_dir), np.sin(move_dir)])
+        f1 = [p1, p1, p1, p1, p1 + m]
+        f2 = [p2, p2, p2 + pull * radial, p2 + pull * radial, p2 + pull * radial + m]
+        zs = [z_grip + 0.03, z_grip, z_grip + 0.005, z_grip + 0.005, z_grip + 0.005]
+        times = [0.3, 0.55, 1.25, 1.45, 1.7]
+        params |= {"anchor_radius_m": r1, "pull_radius_m": r2, "pull_m": pull, "move_direction_rad": move_dir, "move_m": move}
+        end = 1.9
+    elif name == "dough-lift":
+        r, gap = R - 0.014, 0.04
+        lift, fold = rng.uniform(0.05, 0.08), rng.uniform(0.02, 0.05)
+        c = _ring(a, r)
+        f1 = [c + gap / 2 * tangent, c + gap / 2 * tangent, c + gap / 2 * tangent - fold * radial]
+        f2 = [c - gap / 2 * tangent, c - gap / 2 * tangent, c - gap / 2 * tangent - fold * radial]
+        zs = [z_grip + 0.03, z_grip, z_grip + lift]
+        times = [0.3, 0.55, 1.35]
+        params |= {"grip_radius_m": r, "gap_m": gap, "lift_m": lift, "fold_m": fold, "grip_reach_m": 0.014}
+        end = 1.7
+    else:
+        raise ValueError(f"sequence: expected one of {list(GRIP_SEQUENCES)}, got {name!r}")
+    keys = [[t, *np.r_[p, z].tolist(), *np.r_[q, z].tolist()] for t, p, q, z in zip(times, f1, f2, zs)]
+    params.setdefault("grip_reach_m", GRIP_REACH_M)
+    return {"keyframes": [[0.0, *keys[0][1:]], *keys], "grip_s": times[1], "end_s": end, "press_depth_m": press,
+            "settle_s": times[0], "hand_on_second_finger": name == "dough-stretch"} | {k: float(v) for k, v in params.items()}
+
+
+def _fingers_at(t: float, keys: list) -> tuple[np.ndarray, np.ndarray]:
+    """Both fingertips at time t of a gripping script (smoothstep between keyframes)."""
+    k = np.asarray(keys, dtype=float)
+    if t >= k[-1, 0]:
+        x = k[-1, 1:]
+    else:
+        i = int(np.searchsorted(k[:, 0], t, side="right")) - 1
+        s = (t - k[i, 0]) / (k[i + 1, 0] - k[i, 0])
+        s = s * s * (3 - 2 * s)
+        x = k[i, 1:] + (k[i + 1, 1:] - k[i, 1:]) * s
+    return x[:3], x[3:]
+
+
+def grip_nodes(mesh: TetMesh, centre_xy_m: np.ndarray, radius_m: float) -> np.ndarray:
+    """The nodes a fingertip holds: those within ``radius_m`` of its axis (a vertical line through
+    ``centre_xy_m``, world m), through the dough's whole thickness (the pinched dough sticks to the
+    pad and is squeezed against it)."""
+    return np.flatnonzero(np.linalg.norm(mesh.nodes[:, :2] - np.asarray(centre_xy_m)[None], axis=1) < radius_m)
+
+
+def grip_model_xml(cfg: DoughSceneConfig, mesh: TetMesh, T_world_cam: np.ndarray, grips: tuple[np.ndarray, np.ndarray]) -> str:
+    """The MJCF of a gripping sequence: :func:`dough_model_xml`'s table, dough and camera with two
+    mocap fingertips (``finger``, ``finger2``: colliding spheres on non-colliding finger
+    capsules), the wrist and forearm above them (mocap ``hand``, non-colliding: the robot that
+    hides the dough) and, per fingertip, one inactive ``connect`` constraint for each node it will
+    hold (``grips``: node indices; activated at the grip, :func:`record_sequence`)."""
+    base = dough_model_xml(cfg, mesh, T_world_cam)
+    rf = cfg.grip_finger_radius_m
+    arm = _fmt(GRIP_ARM_M)
+    bodies = "".join(
+        f'<body name="{n}" mocap="true" pos="{0.05 * i} 0 0.3">'
+        f'<geom name="{n}" type="sphere" size="{rf}" rgba="0.85 0.85 0.88 1"/>'
+        f'<geom type="capsule" fromto="0 0 0 0 0 {GRIP_HAND_M}" size="{0.8 * rf}" contype="0" conaffinity="0" '
+        f'rgba="0.85 0.85 0.88 1"/></body>' for i, n in enumerate(("finger", "finger2")))
+    bodies += (f'<body name="hand" mocap="true" pos="0 0 0.4"><geom type="box" size="0.02 0.02 0.01" contype="0" '
+               f'conaffinity="0" rgba="0.9 0.9 0.92 1"/><geom name="arm_link" type="capsule" fromto="0 0 0 {arm}" '
+               f'size="{GRIP_ARM_RADIUS_M}" contype="0" conaffinity="0" rgba="0.9 0.9 0.92 1"/></body>')
+    eqs = "".join(f'<connect body1="dough_{int(i)}" body2="{n}" anchor="0 0 0" active="false" solref="0.004 1"/>'
+                  for n, nodes in zip(("finger", "finger2"), grips) for i in nodes)
+    start = base.index('<body name="finger"')
+    stop = base.index("</body>", start) + len("</body>")
+    return base[:start] + bodies + base[stop:].replace("</worldbody>", f"</worldbody><equality>{eqs}</equality>")
+
+
+def _record_grip(name: str, seed: int, cfg: DoughSceneConfig, duration_s: float | None) -> DeformableSequence:
+    rng = np.random.default_rng(seed)
+    mesh, obj = _object(name, cfg)
+    top_z = float(mesh.nodes[:, 2].max())
+    script = _grip_script(name, cfg, rng, top_z)
+    keys = script["keyframes"]
+    at_grip = _fingers_at(script["grip_s"], keys)
+    reach = cfg.grip_finger_radius_m + script["grip_reach_m"]
+    grips = tuple(grip_nodes(mesh, p[:2], reach) for p in at_grip)
+    if any(len(g) == 0 for g in grips):
+        raise RuntimeError(f"{name} seed {seed}: a fingertip holds no node of the dough")
+    script["grip_nodes"] = [g.tolist() for g in grips]
+    T_wc = look_at_pose(cfg.eye_m, cfg.target_m)
+    model = mujoco.MjModel.from_xml_string(grip_model_xml(cfg, mesh, T_wc, grips))
+    data = mujoco.MjData(model)
+    if model.nflexvert != mesh.n_nodes:
+        raise RuntimeError(f"flex has {model.nflexvert} vertices, the mesh {mesh.n_nodes}")
+    mocap = {n: int(model.body_mocapid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n)]) for n in ("finger", "finger2", "hand")}
+    eq_body = model.eq_obj1id.copy()
+    duration = script["end_s"] if duration_s is None else float(duration_s)
+
+    def place(t: float) -> None:
+        p1, p2 = _fingers_at(t, keys)
+        data.mocap_pos[mocap["finger"]] = p1
+        data.mocap_pos[mocap["finger2"]] = p2
+        wrist = p2 if script["hand_on_second_finger"] else 0.5 * (p1 + p2)
+        data.mocap_pos[mocap["hand"]] = wrist + [0.0, 0.0, GRIP_HAND_M]
+
+    def grip() -> None:  # hold each node where it is now, relative to its fingertip
+        mujoco.mj_kinematics(model, data)
+        for j in range(model.neq):
+            finger = int(model.body_mocapid[model.eq_obj2id[j]])
+            model.eq_data[j, 3:6] = data.xpos[eq_body[j]] - data.mocap_pos[finger]
+        data.eq_active[:] = 1
+
+    seq = _simulate_and_render(name, seed, cfg, mesh, model, data, duration, rng, place,
+                               {int(round(script["grip_s"] / cfg.timestep_s)): grip}, second_finger=True)
+    return dataclasses.replace(seq, script=dataclasses.asdict(cfg) | {"motion": script, "object": obj})
+
+
 def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConfig(), duration_s: float | None = None) -> DeformableSequence:
     """Simulate and render one sequence (module doc): ``duration_s`` defaults to the script's."""
     if name not in SEQUENCES:
         raise ValueError(f"sequence: expected one of {list(SEQUENCES)}, got {name!r}")
+    if name in GRIP_SEQUENCES:
+        return _record_grip(name, seed, cfg, duration_s)
     rng = np.random.default_rng(seed)
     mesh, obj = _object(name, cfg)
     T_wc = look_at_pose(cfg.eye_m, cfg.target_m)
@@ -238,17 +415,33 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
     total = script["settle_s"] + script["descend_s"] + script["push_s"] + script["lift_s"]
     duration = total if duration_s is None else float(duration_s)
     top_z = float(mesh.nodes[:, 2].max())
+
+    def place(t: float) -> None:
+        data.mocap_pos[0] = _finger_at(t, script, top_z, cfg.finger_radius_m)
+
+    seq = _simulate_and_render(name, seed, cfg, mesh, model, data, duration, rng, place, {})
+    return dataclasses.replace(seq, script=dataclasses.asdict(cfg) | {"motion": script, "object": obj})
+
+
+def _simulate_and_render(name: str, seed: int, cfg: DoughSceneConfig, mesh: TetMesh, model, data, duration: float,
+                         rng: np.random.Generator, place, events: dict, second_finger: bool = False) -> DeformableSequence:
+    """Step the physics for ``duration`` s (``place(t)`` moves the mocap bodies before each step,
+    ``events[k]()`` runs before step k), rendering a noisy RGB-D frame at the camera's rate."""
     renderer = Renderer(model)
     camera = PinholeCamera.from_fovy(cfg.width, cfg.height, cfg.fovy_deg)
     cam_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "kinect")
+    f2 = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "finger2") if second_finger else -1
+    f2 = int(model.body_mocapid[f2]) if f2 >= 0 else -1
     n_steps = int(round(duration / cfg.timestep_s))
     every = max(int(round(1.0 / (cfg.rate_hz * cfg.timestep_s))), 1)
-    ts, rgbs, depths, xs, fingers = [], [], [], [], []
+    ts, rgbs, depths, xs, fingers, fingers2 = [], [], [], [], [], []
     T_optical = None
     try:
         for k in range(n_steps + 1):
             t = k * cfg.timestep_s
-            data.mocap_pos[0] = _finger_at(t, script, top_z, cfg.finger_radius_m)
+            place(t)
+            if k in events:
+                events[k]()
             if k % every == 0:
                 mujoco.mj_forward(model, data)
                 rgb, depth = renderer.render(data, "kinect", cfg.width, cfg.height, depth=True)
@@ -268,10 +461,12 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
                 depths.append(z.astype(np.float32))
                 xs.append(np.array(data.flexvert_xpos).copy())
                 fingers.append(np.array(data.mocap_pos[0]).copy())
+                if f2 >= 0:
+                    fingers2.append(np.array(data.mocap_pos[f2]).copy())
             if k < n_steps:
                 mujoco.mj_step(model, data)
     finally:
         renderer.close()
     return DeformableSequence(name=name, seed=int(seed), mesh=mesh, t_s=np.array(ts), rgb=np.stack(rgbs),
                               depth_m=np.stack(depths), x_true=np.stack(xs), finger_m=np.stack(fingers), camera=camera,
-                              T_world_cam=T_optical, script=dataclasses.asdict(cfg) | {"motion": script, "object": obj})
+                              T_world_cam=T_optical, script={}, finger2_m=np.stack(fingers2) if fingers2 else None)
