@@ -44,7 +44,7 @@ MESH_SIZES = {"xs": (20, 2e-6), "s": (24, 1e-6), "m": (32, 4e-7), "l": (40, 2.2e
 BLOCK_CELLS = {"xs": (5, 4, 3), "s": (8, 6, 4), "m": (10, 8, 5), "l": (14, 11, 7)}
 TRACKERS = ("fem", "cpd", "rigid")
 DEFORMED_M = 0.002  # a true surface node moved more than this is "deformed" (the dent), m
-SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze")  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
+SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze", "dough-pinch", "dough-stretch", "dough-lift")  # vismanip.sim.deformable_scene.SEQUENCES, named here so that the parser does not load MuJoCo
 
 log = logging.getLogger(__name__)
 
