@@ -410,6 +410,70 @@ class CampaignResult:
         }
 
 
+def _check_campaign_arguments(scenario: Scenario, skill_name: str, trials: int, workers: int, skill_options: dict | None,
+                              trials_file, resume: bool, batch_size: int | None) -> None:
+    """:func:`run_campaign`'s argument checks, each error naming its argument."""
+    make_skill(skill_name, **(skill_options or {}))  # fail early on an unknown name or option
+    check_skill_fits(skill_name, scenario.task)
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
+    if resume and trials_file is None:
+        raise ValueError("resume: expected a trials_file to continue, got None")
+    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
+        raise ValueError(f"batch_size: expected an integer >= 1 or None, got {batch_size!r}")
+
+
+def _campaign_runner(skill_name: str, workers: int, link, executor: str | Executor, scheduler: str | None) -> Executor:
+    """The executor a campaign's trials run on: one local process across a link (the trials go one
+    after another against one arm server), the given executor object, or a new one by name."""
+    if link is not None:
+        if getattr(skill_class(skill_name), "uses_truth", False):
+            raise ValueError(f"skill {skill_name!r} reads the ground truth (an oracle): it cannot run across the link")
+        return LocalExecutor(1)
+    if isinstance(executor, Executor):
+        if scheduler is not None:
+            raise ValueError(f"scheduler: give it to the executor object, got {scheduler!r} beside one")
+        return executor
+    return make_executor(executor, workers, scheduler)
+
+
+def _read_back(journal: TrialJournal | None, trials: int) -> list[TrialResult]:
+    """The trials a resumed campaign's journal already holds (none without a journal)."""
+    if journal is None:
+        return []
+    results = [TrialResult(**d) for d in journal.finished.values()]
+    if results:
+        log.info("%s: %d of %d trials read back", journal.path, len(results), trials)
+    return results
+
+
+def _collect_trials(runner: Executor, job: Any, todo: list[int], batch_size: int, journal: TrialJournal | None,
+                    results: list[TrialResult], trials: int, progress: Callable[[int, int], None] | None) -> None:
+    """Run the trials ``todo`` on ``runner`` and append them to ``results`` (and to the journal, as
+    each finishes), then sort ``results`` by trial index; the journal is closed in any case.
+
+    Raises CampaignInterrupted on Ctrl-C, with the count of the finished trials.
+    """
+    if progress and results:
+        progress(len(results), trials)
+    try:
+        with contextlib.closing(runner.run(job, todo, batch_size)) as finished:
+            for tr in finished:
+                if journal is not None:
+                    tr = TrialResult(**journal.append(tr.as_dict()))
+                results.append(tr)
+                if progress:
+                    progress(len(results), trials)
+    except KeyboardInterrupt:
+        raise CampaignInterrupted(len(results), trials, None if journal is None else journal.path) from None
+    finally:
+        if journal is not None:
+            journal.close()
+    results.sort(key=lambda r: r.index)
+
+
 def run_campaign(
     scenario: Scenario | str,
     skill_name: str | None = None,
@@ -456,33 +520,14 @@ def run_campaign(
 
     Notes
     -----
-    With a ``trials_file``, every trial (run now or read back) goes through the file's JSON round
-    trip (:func:`vismanip.bench.journal.plain`): arrays in reports and metrics are lists, and a
-    resumed campaign's results equal an uninterrupted one's.
+    With a ``trials_file``, every trial goes through the file's JSON round trip (arrays become
+    lists: :func:`vismanip.bench.journal.plain`), so a resumed campaign equals an uninterrupted one.
     """
     if isinstance(scenario, str):
         scenario = load_scenario(scenario)
     skill_name = skill_name or scenario.default_skill
-    make_skill(skill_name, **(skill_options or {}))  # fail early on an unknown name or option
-    check_skill_fits(skill_name, scenario.task)
-    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
-        raise ValueError(f"trials: expected an integer >= 1, got {trials!r}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
-    if resume and trials_file is None:
-        raise ValueError("resume: expected a trials_file to continue, got None")
-    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
-        raise ValueError(f"batch_size: expected an integer >= 1 or None, got {batch_size!r}")
-    if link is not None:
-        if getattr(skill_class(skill_name), "uses_truth", False):
-            raise ValueError(f"skill {skill_name!r} reads the ground truth (an oracle): it cannot run across the link")
-        runner: Executor = LocalExecutor(1)
-    elif isinstance(executor, Executor):
-        if scheduler is not None:
-            raise ValueError(f"scheduler: give it to the executor object, got {scheduler!r} beside one")
-        runner = executor
-    else:
-        runner = make_executor(executor, workers, scheduler)
+    _check_campaign_arguments(scenario, skill_name, trials, workers, skill_options, trials_file, resume, batch_size)
+    runner = _campaign_runner(skill_name, workers, link, executor, scheduler)
     header = campaign_header(scenario, skill_name, trials, seed, skill_options,
                              None if link is None else link.as_dict(), runner.as_dict())
     t0 = time.perf_counter()
@@ -493,11 +538,7 @@ def run_campaign(
         if journal is not None:
             journal.close()
         raise
-    results: list[TrialResult] = []
-    if journal is not None:
-        results = [TrialResult(**d) for d in journal.finished.values()]
-        if results:
-            log.info("%s: %d of %d trials read back", journal.path, len(results), trials)
+    results = _read_back(journal, trials)
     todo = [i for i in range(trials) if journal is None or i not in journal.finished]
     if link is not None:
         job: Any = _LinkJob(link, skill_name, seed, skill_options)
@@ -506,34 +547,10 @@ def run_campaign(
     if batch_size is None:
         # small batches keep the load balanced; results are sorted by index afterwards
         batch_size = 1 if journal is not None else max(1, min(5, math.ceil(len(todo) / (4 * runner.workers))))
-    if progress and results:
-        progress(len(results), trials)
-    try:
-        with contextlib.closing(runner.run(job, todo, batch_size)) as finished:
-            for tr in finished:
-                if journal is not None:
-                    tr = TrialResult(**journal.append(tr.as_dict()))
-                results.append(tr)
-                if progress:
-                    progress(len(results), trials)
-    except KeyboardInterrupt:
-        raise CampaignInterrupted(len(results), trials, None if journal is None else journal.path) from None
-    finally:
-        if journal is not None:
-            journal.close()
-    results.sort(key=lambda r: r.index)
+    _collect_trials(runner, job, todo, batch_size, journal, results, trials, progress)
     return CampaignResult(
-        scenario=scenario.name,
-        skill=skill_name,
-        task=scenario.task,
-        trials=trials,
-        seed=seed,
-        workers=runner.workers,
-        successes=sum(r.success for r in results),
-        wall_s=time.perf_counter() - t0,
-        per_trial=results,
-        skill_options=dict(skill_options or {}),
-        link=None if link is None else link.as_dict(),
-        calibration=calibration.as_dict() if calibration is not None else {"mode": "exact"},
-        executor=runner.as_dict(),
+        scenario=scenario.name, skill=skill_name, task=scenario.task, trials=trials, seed=seed, workers=runner.workers,
+        successes=sum(r.success for r in results), wall_s=time.perf_counter() - t0, per_trial=results,
+        skill_options=dict(skill_options or {}), link=None if link is None else link.as_dict(),
+        calibration=calibration.as_dict() if calibration is not None else {"mode": "exact"}, executor=runner.as_dict(),
     )
