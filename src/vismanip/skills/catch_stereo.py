@@ -280,6 +280,10 @@ class _StereoCatcherBase:
         t_wall = time.perf_counter()
         st, c = self.state, self.config
         t = fL.t_capture_s
+        if st.prev_pair is not None and t <= st.prev_pair.t_s:
+            # a pair completed after a newer one (latency jitter reorders arrivals): superseded,
+            # and the image trajectories run forward in time (as catch-mono skips such frames)
+            return
         uv = {**self._detect(fL, "L"), **self._detect(fR, "R")}
         theta = self.history.q_at(t)
         u = stereo_feature_vector(uv["head_L"], uv["wrist_L"], uv["head_R"], uv["wrist_R"])  # eq. 1
