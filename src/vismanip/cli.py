@@ -7,9 +7,13 @@ Each subcommand lives in :mod:`vismanip.commands` (``NAME``, ``HELP``, ``registe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import logging
+import signal
 import sys
+import threading
+from collections.abc import Iterator
 
 from . import __version__
 
@@ -55,6 +59,25 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _raise_interrupt(signum: int, frame) -> None:
+    raise KeyboardInterrupt(f"signal {signal.Signals(signum).name}")
+
+
+@contextlib.contextmanager
+def _sigterm_stops_like_ctrl_c() -> Iterator[None]:
+    """SIGTERM (a batch system's or ``kill``'s stop) raises KeyboardInterrupt, as Ctrl-C does, so
+    that a command stops the same clean way: a campaign stops its worker processes (rather than
+    leave them running as orphans), keeps its finished trials and says how to resume."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -64,7 +87,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     try:
-        return int(args._run(args) or 0)
+        with _sigterm_stops_like_ctrl_c():
+            return int(args._run(args) or 0)
     except (ValueError, TypeError) as exc:  # bad input: a clear message, no traceback
         if args.verbose:
             raise

@@ -70,6 +70,42 @@ def test_ctrl_c_keeps_the_finished_trials_and_resume_writes_the_uninterrupted_js
     assert resumed == whole
 
 
+@pytest.mark.sim
+@pytest.mark.slow
+def test_sigterm_stops_the_workers_and_keeps_the_finished_trials(tmp_path):
+    """A batch system stops a job with SIGTERM to its main process: the campaign stops as on Ctrl-C,
+    and none of its spawned worker processes is left running."""
+    out = tmp_path / "oracle.json"
+    trials = tmp_path / "oracle.trials.jsonl"
+    argv = [*ARGS[:-3], "--workers", "2", "--quiet", "--json", str(out)]
+    proc = subprocess.Popen([sys.executable, "-m", "vismanip", *argv], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while _trials_in(trials) < 1 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.terminate()  # SIGTERM to the main process only
+        text, _ = proc.communicate(timeout=60)
+        # the workers are in the main process's group: once they are gone, the group is empty
+        gone = time.monotonic() + 10
+        while time.monotonic() < gone:
+            try:
+                os.killpg(proc.pid, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.1)
+        else:
+            os.killpg(proc.pid, signal.SIGKILL)
+            pytest.fail("worker processes were left running after SIGTERM")
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, text
+    assert "Traceback" not in text
+    assert 1 <= _trials_in(trials) < N_TRIALS, text
+    assert "the finished trials are kept in" in text and not out.exists()
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--resume"], "--resume: give the --json PATH of the campaign to continue"),
     (["--scheduler", "tcp://127.0.0.1:8786"], "--scheduler: only with --executor dask, got 'tcp://127.0.0.1:8786' "
