@@ -1,5 +1,6 @@
 """``vismanip bench``: Ctrl-C keeps the finished trials, ``--resume`` continues (issue 17)."""
 
+import contextlib
 import json
 import os
 import signal
@@ -85,7 +86,8 @@ def test_sigterm_stops_the_workers_and_keeps_the_finished_trials(tmp_path):
         while _trials_in(trials) < 1 and proc.poll() is None and time.monotonic() < deadline:
             time.sleep(0.05)
         proc.terminate()  # SIGTERM to the main process only
-        text, _ = proc.communicate(timeout=60)
+        # (orphaned workers would keep stdout open: wait for the main process, not for the pipe's end)
+        proc.wait(timeout=60)
         # the workers are in the main process's group: once they are gone, the group is empty
         gone = time.monotonic() + 10
         while time.monotonic() < gone:
@@ -95,11 +97,11 @@ def test_sigterm_stops_the_workers_and_keeps_the_finished_trials(tmp_path):
                 break
             time.sleep(0.1)
         else:
-            os.killpg(proc.pid, signal.SIGKILL)
             pytest.fail("worker processes were left running after SIGTERM")
+        text = proc.stdout.read()  # the group is empty: the pipe is at its end
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        with contextlib.suppress(ProcessLookupError):  # whatever is left of the group (the test failed)
+            os.killpg(proc.pid, signal.SIGKILL)
     assert proc.returncode == 130, text
     assert "Traceback" not in text
     assert 1 <= _trials_in(trials) < N_TRIALS, text
