@@ -13,6 +13,7 @@ are rounded to the physics step. The frame arrives at ``t_k + latency_s``; with 
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import mujoco
@@ -22,6 +23,7 @@ from ..camera.pinhole import PinholeCamera
 from ..runtime import CameraInfo, Frame
 from ..spatial import T_MJCAM_CAM
 from .config import CameraConfig
+from .pixel_noise import noisy_image, round_mean
 
 __all__ = ["SimCamera", "intrinsics_of", "capture_schedule", "optical_pose"]
 
@@ -78,7 +80,7 @@ class _Pending:
     t_capture: float
     render_steps: list[int]
     depth_step: int
-    acc: np.ndarray | None = None
+    acc: np.ndarray | None = None  # integer sum of the n renders so far
     n: int = 0
     depth: np.ndarray | None = None
     T_world_cam: np.ndarray | None = None
@@ -141,6 +143,9 @@ class SimCamera:
         self.pending: list[_Pending] = []
         self.frames_rendered = 0
         self.frames_dropped = 0
+        # CPU time (this process, s) of the episode's renders and of the noise and the rest of
+        # the frames' finishing (depth conversion included): the stages of `vismanip speed`
+        self.stage_s = {"render": 0.0, "noise": 0.0}
         # true optical-frame pose at each rendered frame's central sub-frame (for the bench:
         # bounds and errors need the actual camera path; skills never see it)
         self.path_t: list[float] = []
@@ -177,10 +182,17 @@ class SimCamera:
             if not hits:
                 continue
             need_depth = self.cfg.depth and step == p.depth_step and p.depth is None
+            t0 = time.process_time()
             rgb, depth = self._render(data, renderer, need_depth)
             for _ in hits:
-                p.acc = rgb.astype(np.float32) if p.acc is None else p.acc + rgb
+                # the integer sum of the renders (exact: uint16 holds the 64 sub-frames allowed),
+                # for the noise drawn in the integer domain (sim/pixel_noise.py)
+                if p.acc is None:
+                    p.acc = rgb if len(p.render_steps) == 1 else rgb.astype(np.uint16)
+                else:
+                    p.acc += rgb
                 p.n += 1
+            self.stage_s["render"] += time.process_time() - t0
             if need_depth:
                 p.depth = depth
             if step == p.depth_step and p.T_world_cam is None:
@@ -211,14 +223,13 @@ class SimCamera:
 
     def _finish(self, p: _Pending, data) -> Frame:
         c = self.cfg
-        img = p.acc
-        if p.n > 1:
-            img *= np.float32(1.0 / p.n)
+        t0 = time.process_time()
+        # clip(floor(mean + sigma z + 1/2), 0, 255), z iid standard normal per pixel, channel
+        # and frame, drawn exactly in the integer domain (sim/pixel_noise.py)
         if c.noise_sigma > 0:
-            # float32 normals: half the cost of float64 for a 640x480x3 image
-            img += self.rng.standard_normal(img.shape, dtype=np.float32) * np.float32(c.noise_sigma)
-        np.clip(img, 0.0, 255.0, out=img)
-        rgb = (img + np.float32(0.5)).astype(np.uint8)  # round to nearest (values are >= 0)
+            rgb = noisy_image(p.acc, p.n, c.noise_sigma, self.rng)
+        else:
+            rgb = round_mean(p.acc, p.n)
         depth = None
         if c.depth and p.depth is not None:
             z = p.depth.astype(np.float64)
@@ -228,6 +239,7 @@ class SimCamera:
             z[(z < lo) | (z > hi)] = np.nan
             depth = z.astype(np.float32)
         self.frames_rendered += 1
+        self.stage_s["noise"] += time.process_time() - t0
         if p.T_world_cam is not None:
             self.path_t.append(p.t_capture)
             self.path_T.append(p.T_world_cam)
