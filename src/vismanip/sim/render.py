@@ -3,6 +3,12 @@
 One ``mjr_render`` + ``mjr_readPixels`` pass gives RGB and depth together. Fast settings (no
 shadows, reflections or anti-aliasing) are the default. Headless: ``MUJOCO_GL=egl``
 is set before MuJoCo is imported (``vismanip.sim.__init__``) unless the user set it.
+
+With the fast settings, geoms and sites whose bounding sphere lies wholly outside the camera's
+view frustum are left out of the scene (frustum culling, which MuJoCo does not do): with no
+shadows or reflections such a geom cannot colour a pixel, so the image is the same bit for bit
+(tests/sim/test_render_speed.py), and a software rasteriser (Mesa's llvmpipe) no longer
+transforms the triangles of an arm behind the camera (64 x 32 slices per capsule here).
 """
 
 from __future__ import annotations
@@ -54,6 +60,18 @@ class Renderer:
         self._near = float(model.vis.map.znear) * extent
         self._far = float(model.vis.map.zfar) * extent
         self._buffers: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self.cull = fast  # frustum culling (module doc); only without shadows and reflections
+        # a group the renderer's options hide (MuJoCo shows groups 0-2 by default): culled
+        # geoms and sites are moved there for the scene update, then moved back
+        self._hidden_group = int(np.flatnonzero(np.asarray(self._opt.geomgroup) == 0)[0])
+        self._hidden_site_group = int(np.flatnonzero(np.asarray(self._opt.sitegroup) == 0)[0])
+        self._geom_cullable = np.flatnonzero(
+            (model.geom_rbound > 0)
+            & (model.geom_type != mujoco.mjtGeom.mjGEOM_PLANE)
+            & (model.geom_type != mujoco.mjtGeom.mjGEOM_HFIELD)
+        )
+        # a site's bounding radius: the sum of its sizes bounds every site shape's
+        self._site_radius = np.sum(np.abs(model.site_size), axis=1) if model.nsite else np.zeros(0)
 
     def _camera_id(self, camera: str | int) -> int:
         if isinstance(camera, str):
@@ -83,6 +101,8 @@ class Renderer:
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
         )
+        if self.cull and self.fast:
+            self._update_culled(data, width / height)
         if self.fast:
             self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
             self._scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
@@ -102,6 +122,50 @@ class Renderer:
         n, f = self._near, self._far
         z = n * f / ((1.0 - d) * (f - n) + n)
         return rgb, z.astype(np.float32)
+
+    def _outside(self, centres: np.ndarray, radii: np.ndarray, aspect: float) -> np.ndarray:
+        """Which bounding spheres (centres (N, 3) world, m; radii (N,) m) lie wholly outside the
+        view frustum of the scene's camera (just updated), with a 10 % margin on its angles."""
+        cam = self._scene.camera[0]
+        pos, fwd, up = np.asarray(cam.pos, float), np.asarray(cam.forward, float), np.asarray(cam.up, float)
+        right = np.cross(fwd, up)
+        n = float(cam.frustum_near)
+        half_w = float(cam.frustum_width) or 0.5 * aspect * (float(cam.frustum_top) - float(cam.frustum_bottom))
+        # the side planes through the eye, as tangents of their angles at the near plane
+        lo_x, hi_x = (float(cam.frustum_center) - half_w) / n, (float(cam.frustum_center) + half_w) / n
+        lo_y, hi_y = float(cam.frustum_bottom) / n, float(cam.frustum_top) / n
+        mx, my = 0.1 * (hi_x - lo_x), 0.1 * (hi_y - lo_y)
+        lo_x, hi_x, lo_y, hi_y = lo_x - mx, hi_x + mx, lo_y - my, hi_y + my
+        d = centres - pos
+        x, y, z = d @ right, d @ up, d @ fwd
+        out = z < n - radii
+        out |= z > float(cam.frustum_far) + radii
+        # signed distance to each plane: (x - t z) / sqrt(1 + t^2), inward positive
+        out |= (x - lo_x * z) / np.sqrt(1.0 + lo_x * lo_x) < -radii
+        out |= (hi_x * z - x) / np.sqrt(1.0 + hi_x * hi_x) < -radii
+        out |= (y - lo_y * z) / np.sqrt(1.0 + lo_y * lo_y) < -radii
+        out |= (hi_y * z - y) / np.sqrt(1.0 + hi_y * hi_y) < -radii
+        return out
+
+    def _update_culled(self, data: mujoco.MjData, aspect: float) -> None:
+        """Update the scene again without the geoms and sites outside the view (module doc)."""
+        cam = self._scene.camera[0]
+        if cam.orthographic or np.any(np.asarray(cam.distortion) != 0):
+            return
+        m = self.model
+        gi = self._geom_cullable
+        g_out = gi[self._outside(data.geom_xpos[gi], m.geom_rbound[gi], aspect)]
+        s_out = np.flatnonzero(self._outside(data.site_xpos, self._site_radius, aspect)) if m.nsite else g_out[:0]
+        if len(g_out) == 0 and len(s_out) == 0:
+            return
+        g_keep, s_keep = m.geom_group[g_out].copy(), m.site_group[s_out].copy()
+        m.geom_group[g_out] = self._hidden_group
+        m.site_group[s_out] = self._hidden_site_group
+        try:
+            mujoco.mjv_updateScene(m, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene)
+        finally:
+            m.geom_group[g_out] = g_keep
+            m.site_group[s_out] = s_keep
 
     def render_segmentation(self, data: mujoco.MjData, camera: str | int, width: int, height: int) -> np.ndarray:
         """The body seen at each pixel of ``camera``: (height, width) int32 body ids, -1 where
