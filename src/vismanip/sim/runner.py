@@ -174,6 +174,7 @@ def run_episode(
     record: bool = False,
     observer_rate_hz: float = 30.0,
     extras: dict | None = None,
+    clock=time.perf_counter,
 ) -> EpisodeResult:
     """Run one episode (see module doc).
 
@@ -187,6 +188,8 @@ def run_episode(
     record : keep trajectories, camera frames and observer images for videos and plots.
     observer_rate_hz : frame rate of the recorded outside view.
     extras : ``SkillContext.extras`` (what the task kind tells skills).
+    clock : the clock of the stage timings (``EpisodeResult.timing_s``: physics, render, skill,
+        command, s); ``time.process_time`` gives this process's CPU time (``vismanip speed``).
     """
     wall0 = time.perf_counter()
     rng = rng or np.random.default_rng(0)
@@ -194,7 +197,7 @@ def run_episode(
     task.reset(world, np.random.default_rng(rng.integers(2**63)))
     ctx = make_context(world, skill, np.random.default_rng(rng.integers(2**63)), extras, task)
     skill.reset(ctx)
-    loop = _EpisodeLoop(world, skill, record, observer_rate_hz)
+    loop = _EpisodeLoop(world, skill, record, observer_rate_hz, clock)
     loop.run(task)
     return loop.result(task, wall0)
 
@@ -202,13 +205,14 @@ def run_episode(
 class _EpisodeLoop:
     """The stepping of one episode: frames in flight, control cycles, timings, recording."""
 
-    def __init__(self, world: World, skill: Skill, record: bool, observer_rate_hz: float) -> None:
+    def __init__(self, world: World, skill: Skill, record: bool, observer_rate_hz: float, clock=time.perf_counter) -> None:
         self.world = world
+        self.clock = clock
         self.skill = skill
         self.rec = Recording() if record else None
         self.obs_every = max(1, int(round(1.0 / (observer_rate_hz * world.dt))))
         self.queue: list[Frame] = []
-        self.timing = {"physics": 0.0, "render": 0.0, "skill": 0.0}
+        self.timing = {"physics": 0.0, "render": 0.0, "skill": 0.0, "command": 0.0}
         self.cycles = 0
         self.delivered = 0
         # a skill that declares it never looks at images (the oracle) gets none rendered, and one
@@ -232,9 +236,9 @@ class _EpisodeLoop:
                     # the skill has given up (it holds still from now on): nothing left to watch
                     task.ended_by = "the skill finished"
                     break
-            t0 = time.perf_counter()
+            t0 = self.clock()
             world.step()
-            self.timing["physics"] += time.perf_counter() - t0
+            self.timing["physics"] += self.clock() - t0
             self._cameras_after_step()
             if self.rec is not None and world.step_count % self.obs_every == 0:
                 self._record_observer()
@@ -246,13 +250,13 @@ class _EpisodeLoop:
         world = self.world
         if not self.cameras:
             return
-        t0 = time.perf_counter()
+        t0 = self.clock()
         for cam in self.cameras:
             for f in cam.on_step(world.step_count, world.data, world.renderer):
                 self.queue.append(f)
                 if self.rec is not None:
                     self.rec.camera_frames.setdefault(f.camera_name, []).append(f)
-        self.timing["render"] += time.perf_counter() - t0
+        self.timing["render"] += self.clock() - t0
 
     def _control_cycle(self, t: float) -> None:
         """Deliver the frames that have arrived, call the skill, apply its command."""
@@ -263,12 +267,14 @@ class _EpisodeLoop:
             self.queue = [f for f in self.queue if f.t_arrival_s > t + 1e-9]
             self.delivered += len(ready)
         state = world.arm_state()
-        t0 = time.perf_counter()
+        t0 = self.clock()
         cmd = self.skill.step(state, ready)
-        self.timing["skill"] += time.perf_counter() - t0
+        t1 = self.clock()
+        self.timing["skill"] += t1 - t0
         if not isinstance(cmd, JointCommand):
             raise TypeError(f"skill {self.skill.name!r} returned {type(cmd).__name__}, expected JointCommand")
-        world.command(cmd)
+        world.command(cmd)  # the lab's arm controller: the limit filter (robot/limits.py)
+        self.timing["command"] += self.clock() - t1
         if self.rec is not None:
             self._record_state(t, state.q)
 
@@ -285,10 +291,10 @@ class _EpisodeLoop:
 
     def _record_observer(self) -> None:
         world = self.world
-        t0 = time.perf_counter()
+        t0 = self.clock()
         img, _ = world.renderer.render(world.data, "observer", *world.observer_size)
         self.rec.observer.append((world.time, img))
-        self.timing["render"] += time.perf_counter() - t0
+        self.timing["render"] += self.clock() - t0
 
     def result(self, task: EpisodeTask, wall0: float) -> EpisodeResult:
         world = self.world

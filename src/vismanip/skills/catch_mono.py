@@ -161,6 +161,9 @@ class MonocularCatcher:
     name: ClassVar[str] = "catch-mono"
     task_kinds: ClassVar[tuple[str, ...] | None] = ("catch",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
+    # when a dict, the CPU time (s, this thread) of the stages "detection", "estimation" and
+    # "planning" is added to it (``vismanip speed``); None: not timed
+    stage_times_s: dict[str, float] | None = None
 
     def __init__(self, config: MonoCatchConfig | None = None, planner: CatchPlannerConfig | None = None, **overrides) -> None:
         self.config = apply_options(self.name, config or MonoCatchConfig(), overrides)
@@ -192,12 +195,22 @@ class MonocularCatcher:
         self.state = _MonoState.at_rest(context.robot.n)
 
     # ------------------------------------------------------------------ per frame
+    def _book(self, stage: str, t0: float) -> float:
+        """Add the CPU time since ``t0`` to ``stage`` when stages are timed; the time now."""
+        if self.stage_times_s is None:
+            return 0.0
+        now = time.thread_time()
+        self.stage_times_s[stage] = self.stage_times_s.get(stage, 0.0) + now - t0
+        return now
+
     def _on_frame(self, f: Frame) -> None:
         t0 = time.perf_counter()
         if f.rgb is None:
             return
         st = self.state
+        tb = time.thread_time() if self.stage_times_s is not None else 0.0
         det = self.detector.detect(f.rgb, f.t_capture_s)
+        tb = self._book("detection", tb)
         if not det.found:
             st.misses += 1
             st.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
@@ -216,6 +229,7 @@ class MonocularCatcher:
         )
         st.current = self._make_estimate()
         st.new_estimate = st.current is not None
+        self._book("estimation", tb)
         st.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
 
     def _make_estimate(self):
@@ -276,7 +290,9 @@ class MonocularCatcher:
         committed = st.plan is not None and t > st.plan.t_catch_s - self.config.commit_before_s
         if not committed and st.new_estimate and t - st.last_plan_t >= self.config.replan_every_s:
             st.new_estimate = False
+            tb = time.thread_time() if self.stage_times_s is not None else 0.0
             self._replan(t)
+            self._book("planning", tb)
         if st.plan is None:
             # the tracking law runs at the camera's rate (when a frame came); every control
             # cycle the joint-velocity command moves toward it within half the acceleration
