@@ -23,7 +23,7 @@ import numpy as np
 
 from ..link import DEFAULT_MAX_AGE_S, LinkCodec, LinkEndpoint, SkillLink, StateMessage
 from ..runtime import Frame, JointCommand
-from ..skills import make_skill, skill_class
+from ..skills import make_skill
 from .arm_server import USER_VIA_LAB_CHANNEL, counter_delta
 from .campaign import TrialResult
 
@@ -193,20 +193,6 @@ def _linked_trial(server: ArmServerProcess, skill_name: str, index: int, seed: i
     _, result, stats = reply
     result.link = {**stats, "skill_endpoint": counter_delta(counted_from, link.counters.as_dict())}
     return result
-
-
-def run_linked_campaign_trials(options: LinkOptions, skill_name: str, trials: int, seed: int,
-                               skill_options: dict[str, Any] | None = None, progress=None) -> list[TrialResult]:
-    """Trials 0 .. ``trials - 1`` of a campaign with ``seed`` against one spawned arm-server."""
-    if getattr(skill_class(skill_name), "uses_truth", False):
-        raise ValueError(f"skill {skill_name!r} reads the ground truth (an oracle): it cannot run across the link")
-    results = []
-    with ArmServerProcess(options) as server:
-        for i in range(trials):
-            results.append(run_linked_trial(server, skill_name, i, seed, skill_options))
-            if progress:
-                progress(len(results), trials)
-    return results
 
 
 def _control_loop(skill, link: SkillLink, channel: _LabChannel) -> None:
