@@ -63,7 +63,8 @@ from ..spatial import T_MJCAM_CAM
 from .camera import optical_pose
 from .render import Renderer
 
-__all__ = ["DoughSceneConfig", "DeformableSequence", "SEQUENCES", "dough_model_xml", "record_sequence"]
+__all__ = ["DoughSceneConfig", "DeformableSequence", "SEQUENCES", "GRIP_SEQUENCES", "dough_model_xml", "grip_model_xml", "grip_nodes",
+           "record_sequence"]
 
 SEQUENCES = ("dough-push", "dough-push-occluded", "sponge-squeeze", "dough-pinch", "dough-stretch", "dough-lift")
 GRIP_SEQUENCES = ("dough-pinch", "dough-stretch", "dough-lift")  # two fingers that hold the dough (grip_model_xml)
