@@ -34,6 +34,11 @@ prediction on motion-capture throws (``--no-real-data`` leaves it out)::
 
     vismanip bench --all --trials 20 --seed 0 --workers 2 --json leaderboard.json
     vismanip bench --all --only 'standard/*' --only '*/oracle' --trials 5
+
+A deformable sequence (``dough-push``, ``dough-lift``, ...) with ``--skill track-fem``, ``track-cpd``
+or ``track-rigid`` is a tracking campaign (:mod:`vismanip.commands.bench_tracking`)::
+
+    vismanip bench dough-lift --skill track-fem --trials 3 --seed 2 --json lift-fem.json
 """
 
 from __future__ import annotations
@@ -187,6 +192,10 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--no-real-data: only with --all")
     if args.scenario is None:
         raise ValueError("SCENARIO: expected a scenario name or TOML path (or --all for every scenario), got none")
+    from .bench_tracking import is_tracking_campaign, run_tracking
+
+    if is_tracking_campaign(args):  # a deformable sequence tracked by track-fem/-cpd/-rigid (issue 14)
+        return run_tracking(args)
     scenario = with_calibration(scenario_with_objects(load_scenario(args.scenario), args), args)
     skill = args.skill or scenario.default_skill
     options = parse_options(args.set)
