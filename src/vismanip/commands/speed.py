@@ -97,11 +97,11 @@ def _gl_renderer(world) -> str | None:
 def run(args: argparse.Namespace) -> int:
     if args.episodes < 1 or not args.duration_s > 0:
         raise ValueError("--episodes must be >= 1 and --duration-s > 0")
+    if args.warmup < 0:
+        raise ValueError(f"--warmup: expected a number of episodes >= 0, got {args.warmup!r}")
     scenario = load_scenario(args.scenario)
     world = build_world(scenario)
     q0 = None if scenario.robot.q_start is None else np.asarray(scenario.robot.q_start)
-    if args.warmup < 0:
-        raise ValueError(f"--warmup: expected a number of episodes >= 0, got {args.warmup!r}")
     for i in range(args.warmup):  # the same throws as the timed episodes' first ones
         rng = trial_rng(args.seed, i)
         throw = sample_throw(scenario, rng)
