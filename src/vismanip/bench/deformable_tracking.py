@@ -8,7 +8,10 @@ distance from each true surface node (the flex's boundary vertices) to the track
 median over the nodes the camera sees (``visible``: in front, not hidden by the dough itself or
 the robot) and over the others (``occluded``), over the nodes that moved by more than 2 mm (the
 dent), and over those in a large deformation (more than 10 mm from the rest shape's best rigid
-fit to the true nodes: the deformation without the rigid motion).
+fit to the true nodes: the deformation without the rigid motion). Each frame also has the
+fraction of the true surface the camera does not see (``occluded_fraction``: the dough's far side
+included) and ``robot_occluded_fraction``: of the surface nodes the dough itself does not hide,
+those hidden by something else (the robot) or without a valid depth.
 """
 
 from __future__ import annotations
@@ -85,6 +88,8 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
         ok_all &= ok
         x_true = seq.x_true[k]
         vis = visible_nodes(x_true, seq.mesh.faces, seq.T_world_cam, seq.camera, measured_depth_m=depth)[s_true]
+        # what the dough alone would show: the nodes it does not hide itself
+        unhidden = visible_nodes(x_true, seq.mesh.faces, seq.T_world_cam, seq.camera)[s_true]
         x_tracked = step.x if step is not None else tracker.x
         d = surface_distances(x_true[s_true], x_tracked, mesh.faces)
         if keep is not None:
@@ -108,6 +113,7 @@ def track_sequence(seq, tracker_name: str, mesh_size: str = "m", frames: int | N
             "large_occluded_error_m": float(np.median(d[large & ~vis])) if (large & ~vis).any() else None,
             "n_large": int(large.sum()), "max_nonrigid_displacement_m": float(nonrigid.max()),
             "occluded_fraction": float(1.0 - vis.mean()),
+            "robot_occluded_fraction": float((unhidden & ~vis).sum() / max(int(unhidden.sum()), 1)),
             "tracker_cpu_ms": (c2 - c0) * 1e3, "tracker_wall_ms": (w2 - w0) * 1e3, "segmentation_cpu_ms": (c1 - c0) * 1e3,
             "stage_cpu_ms": {k2: v * 1e3 for k2, v in step.timings_s.items()} if step is not None else {},
             "max_true_displacement_m": float(np.linalg.norm(x_true[s_true] - seq.mesh.nodes[s_true], axis=1).max()),

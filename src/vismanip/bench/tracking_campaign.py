@@ -46,7 +46,8 @@ log = logging.getLogger(__name__)
 TRACK_SKILLS = {"track-fem": "fem", "track-cpd": "cpd", "track-rigid": "rigid"}
 #: what a trial keeps of each frame
 PER_FRAME_KEYS = ("success", "visible_error_m", "occluded_error_m", "large_visible_error_m", "large_occluded_error_m",
-                  "deformed_visible_error_m", "deformed_occluded_error_m", "occluded_fraction", "max_nonrigid_displacement_m",
+                  "deformed_visible_error_m", "deformed_occluded_error_m", "occluded_fraction", "robot_occluded_fraction",
+                  "max_nonrigid_displacement_m",
                   "tracker_cpu_ms")
 _SUMMARY_KEYS = ("frames", "all_tracked", "n_tets", "n_nodes", "median_visible_error_m", "median_occluded_error_m",
                  "median_large_visible_error_m", "median_large_occluded_error_m", "median_deformed_visible_error_m",
