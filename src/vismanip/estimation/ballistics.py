@@ -49,6 +49,20 @@ def drag_constant(radius_m: float, mass_kg: float, drag_coefficient: float, air_
     return air_density * drag_coefficient * area / (2.0 * mass_kg)
 
 
+def _kernels():
+    """The Numba kernels (None where Numba is missing, or switched off: the numpy code runs)."""
+    if not USE_KERNELS:
+        return None
+    try:
+        from . import _ballistic_kernels
+    except ImportError:  # pragma: no cover - Numba is a dependency; kept for a stripped install
+        return None
+    return _ballistic_kernels
+
+
+USE_KERNELS = True  # False: the numpy reference loops (the kernels' tests compare the two)
+
+
 @dataclass(frozen=True)
 class BallisticModel:
     """Ballistic flight model with quadratic drag.
@@ -135,6 +149,13 @@ class BallisticModel:
                 if len(idx) == 0:
                     continue
                 order = idx[np.argsort(sign * ts[idx])]
+                kern = _kernels()
+                if kern is not None:  # the same RK4 in a compiled loop (estimation/_ballistic_kernels.py)
+                    Pk, Vk = np.empty((len(order), 3)), np.empty((len(order), 3))
+                    kern.rk4_drag(p0, v0, self._g, float(self.drag_k), np.ascontiguousarray(sign * ts[order]), sign,
+                                  float(self.max_step_s), Pk, Vk)
+                    P[order], V[order] = Pk, Vk
+                    continue
                 p, v, t = p0.copy(), v0.copy(), 0.0
                 for i in order:
                     target = sign * ts[i]

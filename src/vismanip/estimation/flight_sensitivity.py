@@ -36,6 +36,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .ballistics import _kernels  # the Numba kernels, or None (ballistics.USE_KERNELS)
+
 __all__ = ["FlightSensitivity", "propagate_with_sensitivity"]
 
 
@@ -91,6 +93,15 @@ def _integrate_nodes(
     Returns (tau (M,), Y (M, 3, c), y (M, 3, c), ydot (M, 3, c)), nodes ordered by increasing |tau|.
     """
     n = max(1, math.ceil(abs(tau_end) / step_s - 1e-9))
+    kern = _kernels()
+    if kern is not None:  # the same RK4 in a compiled loop (estimation/_ballistic_kernels.py)
+        return kern.integrate_nodes(np.ascontiguousarray(v0, dtype=float), np.ascontiguousarray(g, dtype=float), float(k),
+                                    float(tau_end), int(n), int(columns))
+    return _integrate_nodes_numpy(v0, g, k, tau_end, n, columns)
+
+
+def _integrate_nodes_numpy(v0, g, k, tau_end, n, columns):
+    """The numpy reference of :func:`_integrate_nodes` (``n`` RK4 steps)."""
     h = tau_end / n
     M = n + 1
     tau = np.linspace(0.0, tau_end, M)
