@@ -20,8 +20,10 @@ does not, of their distance to the tracked surface; then the median over the fra
 trials), ``tracker_ms_per_frame`` (the median over the frames of all trials, the first frame of
 each trial left out: it compiles and warms caches; CPU time of the thread), the same for the
 nodes in a large deformation (``median_large_visible_error_m``, ``median_large_occluded_error_m``:
-more than 10 mm from the rest shape's best rigid fit), and ``per_trial`` with each trial's
-summary and per-frame errors.
+more than 10 mm from the rest shape's best rigid fit), the medians over frames of each frame's
+95th percentile and largest node error (``median_p95_error_m``, ``median_max_error_m``: where the
+deformation is large, the median hides it), and ``per_trial`` with each trial's summary and
+per-frame errors.
 """
 
 from __future__ import annotations
@@ -47,8 +49,7 @@ TRACK_SKILLS = {"track-fem": "fem", "track-cpd": "cpd", "track-rigid": "rigid"}
 #: what a trial keeps of each frame
 PER_FRAME_KEYS = ("success", "visible_error_m", "occluded_error_m", "large_visible_error_m", "large_occluded_error_m",
                   "deformed_visible_error_m", "deformed_occluded_error_m", "occluded_fraction", "robot_occluded_fraction",
-                  "max_nonrigid_displacement_m",
-                  "tracker_cpu_ms")
+                  "max_nonrigid_displacement_m", "p95_error_m", "max_error_m", "tracker_cpu_ms")
 _SUMMARY_KEYS = ("frames", "all_tracked", "n_tets", "n_nodes", "median_visible_error_m", "median_occluded_error_m",
                  "median_large_visible_error_m", "median_large_occluded_error_m", "median_deformed_visible_error_m",
                  "median_deformed_occluded_error_m", "tracker_ms_per_frame", "max_true_displacement_m",
@@ -95,6 +96,8 @@ class TrackingCampaignResult:
             "median_large_occluded_error_m": _median(self._frames("large_occluded_error_m")),
             "median_deformed_visible_error_m": _median(self._frames("deformed_visible_error_m")),
             "median_deformed_occluded_error_m": _median(self._frames("deformed_occluded_error_m")),
+            "median_p95_error_m": _median(self._frames("p95_error_m")),
+            "median_max_error_m": _median(self._frames("max_error_m")),
             "max_nonrigid_displacement_m": max((t["max_nonrigid_displacement_m"] for t in self.per_trial), default=None),
             "frames": sum(t["frames"] for t in self.per_trial),
             "wall_s": self.wall_s,
