@@ -39,13 +39,13 @@ def tracking_table(d: dict) -> Table:
     """The campaign's table for people: the issue's medians and the large-deformation ones."""
     t = Table(title=f"{d['sequence']}, {d['skill']}: {d['trials']} trials, seed {d['seed']} (mesh {d['mesh']})")
     t.caption = ("errors: true surface node to tracked surface, median over nodes per frame, then over frames and trials; "
-                 "large: nodes > 10 mm from the rest shape's best rigid fit; ms: CPU time of the thread a frame")
-    for name in ("trials tracked", "frames", "visible", "occluded", "large, visible", "large, hidden", "ms a frame",
-                 "deformed up to"):
+                 "large: nodes > 10 mm from the rest shape's best rigid fit; 95th pct: of the nodes' errors per frame; ms: CPU time of the thread a frame")
+    for name in ("trials tracked", "frames", "visible", "occluded", "large, visible", "large, hidden", "95th pct",
+                 "ms a frame", "deformed up to"):
         t.add_column(name, justify="right")
     t.add_row(f"{d['successes']}/{d['trials']}", str(d["frames"]), _mm(d["median_visible_error_m"]),
               _mm(d["median_occluded_error_m"]), _mm(d["median_large_visible_error_m"]),
-              _mm(d["median_large_occluded_error_m"]), f"{d['tracker_ms_per_frame']:.1f}",
+              _mm(d["median_large_occluded_error_m"]), _mm(d["median_p95_error_m"]), f"{d['tracker_ms_per_frame']:.1f}",
               _mm(d["max_nonrigid_displacement_m"]))
     return t
 
