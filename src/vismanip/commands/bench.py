@@ -62,6 +62,7 @@ from ._common import (
     check_campaign_args,
     check_count,
     console,
+    make_output_folder,
     parse_options,
     provenance,
     scenario_with_objects,
@@ -80,6 +81,14 @@ def register(parser: argparse.ArgumentParser) -> None:
         "scenario", metavar="SCENARIO", nargs="?", default=None,
         help=f"a shipped scenario ({', '.join(scenario_names())}) or the path of a scenario TOML file",
     )
+    parser.add_argument("--report", default=None, metavar="DIR",
+                        help="also write an HTML report DIR/index.html: the summary and per-trial tables, one trial "
+                             "recorded as video and plots (--video-trial), a link to the JSON (with --all: the leaderboard, "
+                             "the real-data checks and the plot); open it in a browser")
+    parser.add_argument("--video-trial", type=int, default=0, metavar="I",
+                        help="with --report: the trial recorded as the report's video and plots (default 0; run again in "
+                             "this process)")
+    parser.add_argument("--no-video", action="store_true", help="with --report: no recorded trial")
     parser.add_argument("--no-real-data", action="store_true",
                         help="with --all: leave out the second panel (the real-data checks against published values, about 5 s)")
     parser.add_argument("--all", action="store_true",
@@ -202,17 +211,50 @@ def run(args: argparse.Namespace) -> int:
     check_campaign_args(scenario, skill, args.trials, args.seed, args.workers, options)
     link = _link_options(args)
     campaign = _campaign_options(args, link)
+    report = _report_folder(args)
     try:
         result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet,
                                         skill_options=options, link=link, **campaign)
     except KeyboardInterrupt as exc:  # Ctrl-C: the campaign stopped its workers; the finished trials are kept
         return _interrupted(exc, campaign["trials_file"])
-    console.print(summary_table(result))
+    summary = summary_table(result)
+    console.print(summary)
+    path = None
     if args.json:
         path = write_json(args.json, {**provenance(), **result.as_dict()})
         campaign["trials_file"].unlink(missing_ok=True)  # every trial is in the results now
         console.print(f"results written to {path}")
+    if report is not None:
+        _campaign_report(report, scenario, skill, options, args, result, summary, path)
     return 0
+
+
+def _campaign_report(report: Path, scenario, skill: str, options: dict, args: argparse.Namespace, result, summary,
+                     json_path: Path | None) -> None:
+    """``--report DIR``: the campaign's tables, trial ``--video-trial`` recorded (video and plots)
+    in this process, and a link to the JSON."""
+    from ._report import campaign_report, per_trial_table, record_trial, table_from_rich
+
+    data = result.as_dict()
+    media: list[str] = []
+    if not args.no_video:
+        _, media = record_trial(scenario, skill, args.video_trial, args.seed, report, options)
+    page = campaign_report(report, f"vismanip bench: {scenario.name}, skill {skill}", data,
+                           [table_from_rich(summary, "Summary"), per_trial_table(data)], report, media,
+                           files=[] if json_path is None else [(json_path, f"{json_path.name} (the campaign)")])
+    console.print(f"report: {page.resolve()}", soft_wrap=True)
+
+
+def _report_folder(args: argparse.Namespace) -> Path | None:
+    """``--report DIR``, created before any trial runs (None without it); checks ``--video-trial``."""
+    if args.report is None:
+        if args.video_trial != 0 or args.no_video:
+            raise ValueError("--video-trial/--no-video: only with --report DIR")
+        return None
+    if not args.all and not args.no_video and not 0 <= args.video_trial < args.trials:
+        raise ValueError(f"--video-trial: expected a trial of this campaign, 0 to {args.trials - 1} (--trials {args.trials}), "
+                         f"got {args.video_trial}")
+    return make_output_folder(args.report, "--report")
 
 
 def _run_all(args: argparse.Namespace) -> int:
@@ -235,6 +277,7 @@ def _run_all(args: argparse.Namespace) -> int:
         raise ValueError(f"--{exc}") from None
     folder = trials_folder_for(args.json) if args.json else None
     campaign = _campaign_options(args, None)
+    report = _report_folder(args)
     if folder is not None and not args.resume and folder.is_dir() and any(folder.iterdir()):
         raise ValueError(f"--all: {str(folder)!r} holds the trials of an interrupted leaderboard: continue it with "
                          "--resume, or delete the folder to start again")
@@ -258,18 +301,23 @@ def _run_all(args: argparse.Namespace) -> int:
             rows.append(leaderboard_row(entry, result))
             per_trial[entry.name] = [{k: t[k] for k in ("index", "success", "reason", "outcome", "error_m")}
                                      for t in result.as_dict()["per_trial"]]
-    console.print(leaderboard_table(rows, args.trials, args.seed))
-    checks = []
+    board = leaderboard_table(rows, args.trials, args.seed)
+    console.print(board)
+    checks, real = [], None
     if not args.no_real_data:
         from ..bench.real_data import run_real_data_checks
 
         checks = [c.as_dict() for c in run_real_data_checks()]
-        console.print(real_data_table(checks))
-    if args.json:
+        real = real_data_table(checks)
+        console.print(real)
+    title = f"vismanip bench --all: {args.trials} trials per entry, seed {args.seed}"
+    plot = path = None
+    if args.json or report is not None:
         from ..viz.leaderboard import plot_leaderboard
 
-        plot = plot_leaderboard(Path(args.json).with_suffix(".png"), rows,
-                                title=f"vismanip bench --all: {args.trials} trials per entry, seed {args.seed}", real_data=checks)
+        plot = plot_leaderboard(Path(args.json).with_suffix(".png") if args.json else report / "leaderboard.png", rows,
+                                title=title, real_data=checks)
+    if args.json:
         path = write_json(args.json, {**provenance(), "trials": args.trials, "seed": args.seed,
                                       "executor": executor.as_dict(), "plot": plot.name, "leaderboard": rows,
                                       "real_data": checks, "per_trial": per_trial})
@@ -278,6 +326,15 @@ def _run_all(args: argparse.Namespace) -> int:
         if folder.is_dir() and not any(folder.iterdir()):
             folder.rmdir()
         console.print(f"results written to {path}, plot to {plot}")
+    if report is not None:
+        from ..viz.report import write_html_report
+        from ._report import table_from_rich
+
+        tables = [table_from_rich(board, "Leaderboard")] + ([table_from_rich(real, "Real data")] if real is not None else [])
+        page = write_html_report(report, title, meta=provenance(), tables=tables,
+                                 images=[(plot, "success rates with their 95 % Wilson intervals; below: the real-data checks")],
+                                 files=[] if path is None else [(path, f"{path.name} (the leaderboard)")])
+        console.print(f"report: {page.resolve()}", soft_wrap=True)
     return 0
 
 

@@ -4,6 +4,8 @@ Runs the best available catching skill on the ``standard`` scenario (or ``--skil
 table, and writes into an output folder: ``results.json`` (the campaign), ``episode.mp4`` (one
 episode: the outside view beside the robot camera's view), ``paths.png`` (ball and cup paths
 of that episode) and the skill's own plots when it has any. The folder is named at the end.
+``--report DIR`` also writes ``DIR/index.html``, a page to open in a browser with the tables, the
+plots, the video and links to the JSON (the files are copied beside it).
 """
 
 from __future__ import annotations
@@ -13,14 +15,10 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 
-from ..bench.campaign import build_world, run_trial
 from ..bench.scenario import load_scenario, scenario_names
-from ..runtime import ReportKey
 from ..skills import best_catching_skill, skill_names, skill_task_kinds, skills_for_task
-from ..viz.plots import plot_curves, plot_paths
-from ..viz.video import side_by_side_video
+from ..viz.plots import plot_curves
 from ._common import (
     campaign_with_progress,
     check_campaign_args,
@@ -29,6 +27,7 @@ from ._common import (
     summary_table,
     write_json,
 )
+from ._report import campaign_report, per_trial_table, record_trial, table_from_rich
 from ._text import finish_help
 
 NAME = "catch"
@@ -52,6 +51,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--video-trial", type=int, default=0, metavar="I", help="which trial to record as video and plots (default 0)")
     parser.add_argument("--no-video", action="store_true", help="skip the video and plots of one episode")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.add_argument("--report", default=None, metavar="DIR",
+                        help="also write an HTML report DIR/index.html (tables, plots, the episode video, links to the "
+                             "JSON; the files are copied into DIR): open it in a browser")
     finish_help(parser, __doc__)
 
 
@@ -78,48 +80,26 @@ def run(args: argparse.Namespace) -> int:
     if note:
         console.print(f"[yellow]{note}[/]")
     out = make_output_folder(args.out or Path("vismanip-out") / time.strftime("catch-%Y%m%d-%H%M%S"))
+    report = make_output_folder(args.report, "--report") if args.report else None
     result = campaign_with_progress(scenario, skill, args.trials, args.seed, args.workers, quiet=args.quiet)
-    console.print(summary_table(result, title=f"vismanip catch: {scenario.name}, skill {skill}"))
+    summary = summary_table(result, title=f"vismanip catch: {scenario.name}, skill {skill}")
+    console.print(summary)
     data = result.as_dict()
     written = ["results.json"]
     pred = data.get("prediction")
     if pred and pred.get("by_lead"):
         written += _prediction_outputs(out, data)
     if not args.no_video:
-        data["recorded_trial"], files = _record_trial(scenario, skill, args, out)
+        data["recorded_trial"], files = record_trial(scenario, skill, args.video_trial, args.seed, out)
         written += files
     write_json(out / "results.json", data)
     console.print(f"outputs in [bold]{out.resolve()}[/]: " + ", ".join(written))
+    if report is not None:
+        page = campaign_report(report, f"vismanip catch: {scenario.name}, skill {skill}", data,
+                               [table_from_rich(summary, "Summary"), per_trial_table(data)], out, written,
+                               files=[(out / f, f) for f in written if f.endswith(".json")])
+        console.print(f"report: {page.resolve()}", soft_wrap=True)
     return 0
-
-
-def _record_trial(scenario, skill: str, args: argparse.Namespace, out: Path) -> tuple[dict, list[str]]:
-    """Trial ``--video-trial`` of the campaign, recorded: ``episode.mp4``, ``paths.png`` (where
-    the scenario has a ball) and ``servo_error.png`` (where the skill reports its tracking
-    error). Returns its outcome and the files written."""
-    world = build_world(scenario, args.seed)
-    try:
-        tr, ep = run_trial(scenario, skill, args.video_trial, args.seed, world, record=True)
-    finally:
-        world.close()
-    rec = ep.recording
-    cam_name = scenario.cameras[0].name if scenario.cameras else None
-    frames = rec.camera_frames.get(cam_name, []) if cam_name else []
-    side_by_side_video(out / "episode.mp4", rec.observer, frames, camera_title=f"{cam_name} camera" if cam_name else "")
-    written = ["episode.mp4"]
-    if rec.tool_m and len(rec.ball_m) == len(rec.tool_m):
-        plot_paths(
-            out / "paths.png", rec.t_s, np.array(rec.ball_m), np.array(rec.tool_m),
-            title=f"trial {tr.index}: {tr.reason}", catch_time_s=tr.skill_report.get(ReportKey.T_CATCH_S),
-        )
-        written.append("paths.png")
-    errs = tr.skill_report.get(ReportKey.SERVO_ERROR_NORM)
-    if errs:
-        t_s, e = zip(*errs)
-        plot_curves(out / "servo_error.png", {"|e_s| (tracking law)": (t_s, e)}, "t (s)",
-                    "image-plane error (normalised units)", title=f"trial {tr.index}: tracking phase", logy=True)
-        written.append("servo_error.png")
-    return {"index": tr.index, "success": tr.success, "reason": tr.reason}, written
 
 
 def _prediction_outputs(out: Path, data: dict) -> list[str]:
