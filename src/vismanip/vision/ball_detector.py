@@ -335,6 +335,21 @@ def _cone_failure(reason: str, axis: np.ndarray, alpha: float, inliers: np.ndarr
     return ConeFit(success=False, reason=reason, axis=axis, alpha=alpha, inliers=inliers, residual_px=residual_px, rms_px=math.nan)
 
 
+USE_KERNELS = True  # False: the numpy reference code (the kernels' tests compare the two)
+_NO_RGB = np.zeros((1, 1, 3), np.uint8)
+
+
+def _kernels():
+    """The Numba kernels of the outline and the cone fit (None where switched off or missing)."""
+    if not USE_KERNELS:
+        return None
+    try:
+        from . import _ball_kernels
+    except ImportError:  # pragma: no cover - Numba is a dependency; kept for a stripped install
+        return None
+    return _ball_kernels
+
+
 def _solve3(A: np.ndarray, bvec: np.ndarray) -> np.ndarray | None:
     """``A^-1 b`` for a 3 x 3 system by Cramer's rule on Python floats (np.linalg.solve's
     overhead dominates at this size); None when singular."""
@@ -391,6 +406,14 @@ def fit_sphere_cone(
         w = np.asarray(w0, dtype=float).reshape(-1)
         if w.shape != (n,):
             raise ValueError(f"w0: expected ({n},) initial weights, got shape {w.shape}")
+    kern = _kernels()
+    if kern is not None:  # the same loop compiled (vision/_ball_kernels.py)
+        status, axis, alpha, w, res = kern.cone_irls(R, w, float(f_px), float(tukey_c_px), int(iterations))
+        if status == kern.SINGULAR or status == kern.DEGENERATE:
+            return _cone_failure("degenerate outline (no cone fits)", axis, alpha, np.zeros(n, bool), res)
+        if status == kern.REJECTED:
+            return _cone_failure("robust fit rejected the outline", axis, alpha, w > 0, res)
+        return _cone_result(axis, alpha, w, res)
     axis = np.full(3, np.nan)
     alpha = math.nan
     axis_prev, alpha_prev = axis, alpha
@@ -422,10 +445,15 @@ def fit_sphere_cone(
         if it > 0 and f_px * (float(np.abs(axis - axis_prev).max()) + abs(alpha - alpha_prev)) < 2e-3:
             break
         axis_prev, alpha_prev = axis, alpha
+    return _cone_result(axis, alpha, w, res)
+
+
+def _cone_result(axis: np.ndarray, alpha: float, w: np.ndarray, res: np.ndarray) -> ConeFit:
+    """The settled fit (its weights ``w``, residuals ``res``), unless the axis is behind the camera."""
     inl = w > 0
     if axis[2] <= 0:
-        return _cone_failure("cone axis behind the camera", axis, alpha, inl, res)
-    return ConeFit(success=True, reason="", axis=axis, alpha=alpha, inliers=inl, residual_px=res,
+        return _cone_failure("cone axis behind the camera", axis, float(alpha), inl, res)
+    return ConeFit(success=True, reason="", axis=axis, alpha=float(alpha), inliers=inl, residual_px=res,
                    rms_px=float(np.sqrt(np.mean(res[inl] ** 2))))
 
 
@@ -455,6 +483,12 @@ def _crack_points(
     Cracks on the image border are dropped (the other side is unknown). Also returns whether
     the mask touches the image border.
     """
+    kern = _kernels()
+    if kern is not None:  # the same points compiled (vision/_ball_kernels.py), in the same order
+        use_rgb = rgb is not None
+        pts, touches = kern.crack_points(mask, int(u0), int(v0), int(W), int(H), rgb if use_rgb else _NO_RGB, use_rgb,
+                                         float(min_contrast))
+        return pts, bool(touches)
     m = np.pad(mask.astype(bool), 1)
     h, w = mask.shape
     # horizontal neighbours (padded columns c, c+1 = mask columns c-1, c)
@@ -504,6 +538,9 @@ def _crack_points(
 def _coverage(uv: np.ndarray, center: np.ndarray, sectors: int = 24) -> float:
     if len(uv) == 0:
         return 0.0
+    kern = _kernels()
+    if kern is not None:
+        return float(kern.coverage(np.ascontiguousarray(uv, dtype=float), float(center[0]), float(center[1]), int(sectors)))
     ang = np.arctan2(uv[:, 1] - center[1], uv[:, 0] - center[0])
     k = np.floor((ang + math.pi) / (2 * math.pi) * sectors).astype(int) % sectors
     return len(np.unique(k)) / sectors
