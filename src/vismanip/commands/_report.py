@@ -12,7 +12,7 @@ from rich.table import Table
 from ..bench.campaign import build_world, run_trial
 from ..bench.scenario import Scenario
 from ..runtime import ReportKey
-from ..viz.plots import plot_curves, plot_paths
+from ..viz.plots import plot_paths
 from ..viz.report import ReportTable, write_html_report
 from ..viz.video import side_by_side_video
 from ._common import make_output_folder, provenance
@@ -23,7 +23,8 @@ __all__ = ["record_trial", "table_from_rich", "per_trial_table", "campaign_repor
 CAPTIONS = {
     "episode.mp4": "the recorded trial: the outside view beside the robot camera's view (what the skill saw, when it arrived)",
     "paths.png": "the recorded trial: the ball's and the tool's paths",
-    "servo_error.png": "the recorded trial: the image-plane error of the tracking law while it tracks (log scale)",
+    "servo_error.png": "the recorded trial: the tracking law's image error (the ball's distance from the image centre) "
+                       "during the tracking phase, until the catch plan takes over",
     "prediction_error.png": "catch-point prediction error against the time before arrival, with the Cramér-Rao bound",
 }
 
@@ -51,11 +52,35 @@ def record_trial(scenario: Scenario, skill: str, index: int, seed: int, out: Pat
         written.append("paths.png")
     errs = tr.skill_report.get(ReportKey.SERVO_ERROR_NORM)
     if errs:
-        t_s, e = zip(*errs)
-        plot_curves(out / "servo_error.png", {"|e_s| (tracking law)": (t_s, e)}, "t (s)",
-                    "image-plane error (normalised units)", title=f"trial {tr.index}: tracking phase", logy=True)
+        _plot_servo_error(out / "servo_error.png", tr, errs, scenario)
         written.append("servo_error.png")
     return {"index": tr.index, "success": tr.success, "reason": tr.reason}, written
+
+
+def _plot_servo_error(path: Path, tr, errs, scenario: Scenario) -> None:
+    """The tracking law's image error of one trial, in pixels, over the tracking phase only (it ends
+    when the first catch plan takes over the arm), each sample marked."""
+    import math
+
+    from ..viz.plots import plt, save_figure
+
+    t_s, e = (np.asarray(x, float) for x in zip(*errs))
+    cam = scenario.cameras[0]
+    # normalised image units -> px (the camera's explicit focal length, else MuJoCo's from fovy)
+    f_px = cam.fy if getattr(cam, "fy", 0) > 0 else 0.5 * cam.height / math.tan(math.radians(0.5 * cam.fovy_deg))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    ax.plot(t_s, f_px * e, "o-", ms=4, label="ball's distance from the image centre")
+    until = tr.skill_report.get("tracking_until_s")
+    if until is not None:
+        ax.axvline(float(until), color="k", ls="--", lw=1, label=f"tracking ends: the catch plan takes over ({until:.2f} s)")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("tracking law's image error |s| (px)")
+    ax.set_ylim(bottom=0)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title(f"trial {tr.index}: the tracking phase (the law keeps the ball in view; samples at the skill's log rate)",
+                 fontsize=9)
+    save_figure(fig, path)
 
 
 def table_from_rich(table: Table, title: str | None = None) -> ReportTable:
