@@ -66,7 +66,8 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 def episode_stages(res, world, skill_stages: dict[str, float] | None, cpu_s: float) -> dict[str, float]:
     """The CPU time (s) of one episode by stage (module doc) from the runner's timings (taken
-    with ``time.process_time``), the cameras' render and noise times and the skill's stages."""
+    with ``time.thread_time``), the cameras' render and noise times and the skill's stages; what
+    other threads of the process spent (llvmpipe's, if ``LP_NUM_THREADS`` > 0) lands in "other"."""
     t = res.timing_s
     render = sum(c.stage_s["render"] for c in world.cameras.values())
     noise = sum(c.stage_s["noise"] for c in world.cameras.values())
@@ -120,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         if timed:
             skill.stage_times_s = {}
         cpu0 = time.process_time()
-        res = run_episode(world, skill, task, rng=rng, q0=q0, clock=time.process_time)
+        res = run_episode(world, skill, task, rng=rng, q0=q0, clock=time.thread_time)
         cpu = time.process_time() - cpu0
         stages = episode_stages(res, world, skill.stage_times_s if timed else None, cpu)
         frames = res.frames_delivered

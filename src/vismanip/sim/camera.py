@@ -143,8 +143,11 @@ class SimCamera:
         self.pending: list[_Pending] = []
         self.frames_rendered = 0
         self.frames_dropped = 0
-        # CPU time (this process, s) of the episode's renders and of the noise and the rest of
-        # the frames' finishing (depth conversion included): the stages of `vismanip speed`
+        # CPU time (s) of this thread in the episode's renders and in the noise and the rest of
+        # the frames' finishing (depth conversion included): the stages of `vismanip speed`.
+        # thread_time, not process_time: reading the process clock while llvmpipe's
+        # rasteriser threads run took up to ~1 ms here (it collects every thread's time); with
+        # LP_NUM_THREADS=0 (sim/__init__) the rasterising is this thread's own work
         self.stage_s = {"render": 0.0, "noise": 0.0}
         # true optical-frame pose at each rendered frame's central sub-frame (for the bench:
         # bounds and errors need the actual camera path; skills never see it)
@@ -182,7 +185,7 @@ class SimCamera:
             if not hits:
                 continue
             need_depth = self.cfg.depth and step == p.depth_step and p.depth is None
-            t0 = time.process_time()
+            t0 = time.thread_time()
             rgb, depth = self._render(data, renderer, need_depth)
             for _ in hits:
                 # the integer sum of the renders (exact: uint16 holds the 64 sub-frames allowed),
@@ -192,7 +195,7 @@ class SimCamera:
                 else:
                     p.acc += rgb
                 p.n += 1
-            self.stage_s["render"] += time.process_time() - t0
+            self.stage_s["render"] += time.thread_time() - t0
             if need_depth:
                 p.depth = depth
             if step == p.depth_step and p.T_world_cam is None:
@@ -223,7 +226,7 @@ class SimCamera:
 
     def _finish(self, p: _Pending, data) -> Frame:
         c = self.cfg
-        t0 = time.process_time()
+        t0 = time.thread_time()
         # clip(floor(mean + sigma z + 1/2), 0, 255), z iid standard normal per pixel, channel
         # and frame, drawn exactly in the integer domain (sim/pixel_noise.py)
         if c.noise_sigma > 0:
@@ -239,7 +242,7 @@ class SimCamera:
             z[(z < lo) | (z > hi)] = np.nan
             depth = z.astype(np.float32)
         self.frames_rendered += 1
-        self.stage_s["noise"] += time.process_time() - t0
+        self.stage_s["noise"] += time.thread_time() - t0
         if p.T_world_cam is not None:
             self.path_t.append(p.t_capture)
             self.path_T.append(p.T_world_cam)

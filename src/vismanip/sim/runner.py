@@ -189,7 +189,7 @@ def run_episode(
     observer_rate_hz : frame rate of the recorded outside view.
     extras : ``SkillContext.extras`` (what the task kind tells skills).
     clock : the clock of the stage timings (``EpisodeResult.timing_s``: physics, render, skill,
-        command, s); ``time.process_time`` gives this process's CPU time (``vismanip speed``).
+        command, s); ``time.thread_time`` gives this thread's CPU time (``vismanip speed``).
     """
     wall0 = time.perf_counter()
     rng = rng or np.random.default_rng(0)
