@@ -107,6 +107,8 @@ def test_the_lifted_flap_rises_by_centimetres_and_the_rest_stays():
     assert len(held) >= 4 and seq.finger2_m.shape == seq.finger_m.shape
     rise = seq.x_true[-1][:, 2] - seq.mesh.nodes[:, 2]
     assert rise[held].min() > 0.02  # the held rim is centimetres up
+    # the fingers hold the flap up: the force on the dough points up (a fraction of its 5.9 N weight)
+    assert 0.3 < seq.finger_force_n[-1][2] < 5.9
     # and the nodes far from the grip stay on the table
     grip_xy = seq.finger_m[-1][:2]
     far = np.linalg.norm(seq.mesh.nodes[:, :2] - grip_xy, axis=1) > 0.15

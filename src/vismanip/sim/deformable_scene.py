@@ -138,6 +138,9 @@ class DeformableSequence:
     camera, T_world_cam : the sensor (fixed, calibrated).
     script : the seeded parameters of the motion.
     finger2_m : (T, 3) the second finger's centre (the gripping sequences), world, m; else None.
+    finger_force_n : (T, 3) the force the fingers exert on the object (contacts and, in the
+        gripping sequences, the grip's constraints: what a wrist force sensor measures, less the
+        hand's weight), world, N.
     """
 
     name: str
@@ -152,6 +155,7 @@ class DeformableSequence:
     T_world_cam: np.ndarray
     script: dict
     finger2_m: np.ndarray | None = None
+    finger_force_n: np.ndarray | None = None
 
 
 def _fmt(a: np.ndarray) -> str:
@@ -424,6 +428,25 @@ def record_sequence(name: str, seed: int, cfg: DoughSceneConfig = DoughSceneConf
     return dataclasses.replace(seq, script=dataclasses.asdict(cfg) | {"motion": script, "object": obj})
 
 
+def finger_force(model, data, finger_geoms: set) -> np.ndarray:
+    """The force (3,) N, world, that the ``finger_geoms`` exert on the object: their contacts
+    (``mj_contactForce``: the force on the contact's second geom, in its frame) and the active
+    ``connect`` constraints of the grip (their ``efc_force`` rows: the force on ``body1``, the
+    object's node, in world axes)."""
+    total = np.zeros(3)
+    f6 = np.zeros(6)
+    for i in range(data.ncon):
+        c = data.contact[i]
+        sign = 1.0 if c.geom1 in finger_geoms else (-1.0 if c.geom2 in finger_geoms else 0.0)
+        if sign != 0.0:
+            mujoco.mj_contactForce(model, data, i, f6)
+            total += sign * (np.asarray(c.frame).reshape(3, 3).T @ f6[:3])
+    rows = np.flatnonzero(np.asarray(data.efc_type[:data.nefc]) == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+    if rows.size:
+        total += np.asarray(data.efc_force[rows]).reshape(-1, 3).sum(axis=0)
+    return total
+
+
 def _simulate_and_render(name: str, seed: int, cfg: DoughSceneConfig, mesh: TetMesh, model, data, duration: float,
                          rng: np.random.Generator, place, events: dict, second_finger: bool = False) -> DeformableSequence:
     """Step the physics for ``duration`` s (``place(t)`` moves the mocap bodies before each step,
@@ -435,7 +458,8 @@ def _simulate_and_render(name: str, seed: int, cfg: DoughSceneConfig, mesh: TetM
     f2 = int(model.body_mocapid[f2]) if f2 >= 0 else -1
     n_steps = int(round(duration / cfg.timestep_s))
     every = max(int(round(1.0 / (cfg.rate_hz * cfg.timestep_s))), 1)
-    ts, rgbs, depths, xs, fingers, fingers2 = [], [], [], [], [], []
+    tips = {mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, n) for n in (("finger", "finger2") if second_finger else ("finger",))}
+    ts, rgbs, depths, xs, fingers, fingers2, forces = [], [], [], [], [], [], []
     T_optical = None
     try:
         for k in range(n_steps + 1):
@@ -445,6 +469,7 @@ def _simulate_and_render(name: str, seed: int, cfg: DoughSceneConfig, mesh: TetM
                 events[k]()
             if k % every == 0:
                 mujoco.mj_forward(model, data)
+                forces.append(finger_force(model, data, tips))
                 rgb, depth = renderer.render(data, "kinect", cfg.width, cfg.height, depth=True)
                 if T_optical is None:
                     T_optical = optical_pose(data, cam_id)
@@ -470,4 +495,5 @@ def _simulate_and_render(name: str, seed: int, cfg: DoughSceneConfig, mesh: TetM
         renderer.close()
     return DeformableSequence(name=name, seed=int(seed), mesh=mesh, t_s=np.array(ts), rgb=np.stack(rgbs),
                               depth_m=np.stack(depths), x_true=np.stack(xs), finger_m=np.stack(fingers), camera=camera,
-                              T_world_cam=T_optical, script={}, finger2_m=np.stack(fingers2) if fingers2 else None)
+                              T_world_cam=T_optical, script={}, finger2_m=np.stack(fingers2) if fingers2 else None,
+                              finger_force_n=np.stack(forces))
