@@ -139,3 +139,31 @@ def integrate_nodes(v0, g, k, tau_end, n, columns):  # pragma: no cover - compil
         ys[j] = y
         yds[j] = f1
     return tau, Ys, ys, yds
+
+
+@njit(cache=True, nogil=True)
+def hermite(tau_q, tau, y, yd):  # pragma: no cover - compiled
+    """flight_sensitivity._hermite for node blocks y, yd (M, 3, c): (N, 3, c) at ``tau_q`` (N,)."""
+    M = tau.size
+    N = tau_q.size
+    c = y.shape[2]
+    out = np.empty((N, 3, c))
+    if M == 1:
+        for i in range(N):
+            out[i] = y[0]
+        return out
+    h = tau[1] - tau[0]
+    for i in range(N):
+        s = (tau_q[i] - tau[0]) / h
+        j = int(math.floor(s))
+        j = min(max(j, 0), M - 2)
+        u = s - j
+        u2, u3 = u * u, u * u * u
+        h00 = 2 * u3 - 3 * u2 + 1
+        h10 = (u3 - 2 * u2 + u) * h
+        h01 = -2 * u3 + 3 * u2
+        h11 = (u3 - u2) * h
+        for a in range(3):
+            for b in range(c):
+                out[i, a, b] = h00 * y[j, a, b] + h10 * yd[j, a, b] + h01 * y[j + 1, a, b] + h11 * yd[j + 1, a, b]
+    return out

@@ -135,6 +135,10 @@ def _hermite(tau_q: np.ndarray, tau: np.ndarray, y: np.ndarray, yd: np.ndarray) 
 
     ``tau`` is monotonic (increasing or decreasing) with equal spacing.
     """
+    kern = _kernels()
+    if kern is not None and y.ndim == 3:  # the same interpolation compiled (estimation/_ballistic_kernels.py)
+        return kern.hermite(np.ascontiguousarray(tau_q, dtype=float), np.ascontiguousarray(tau, dtype=float),
+                            np.ascontiguousarray(y, dtype=float), np.ascontiguousarray(yd, dtype=float))
     M = len(tau)
     if M == 1:
         return np.broadcast_to(y[0], (len(tau_q),) + y.shape[1:]).copy()
