@@ -92,3 +92,5 @@ def test_vismanip_bench_names_what_a_tracking_campaign_refuses(capsys):
     assert "runs on a deformable sequence" in capsys.readouterr().err
     assert main(["bench", "dough-lift", "--skill", "catch-mono", "--trials", "1"]) == 2
     assert "expected one of ['track-fem'" in capsys.readouterr().err
+    assert main(["bench", "dough-lift", "--trials", "0"]) == 2  # track-fem by default, and its own checks
+    assert "trials: expected an integer >= 1" in capsys.readouterr().err

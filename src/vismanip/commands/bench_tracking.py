@@ -7,7 +7,8 @@ Example::
     vismanip bench dough-lift --skill track-fem --trials 3 --seed 2 --json lift-fem.json
 
 The trackers do not command the arm (the fingers are scripted), so the trials run here one after
-another (``--workers`` and ``--executor`` do not apply). ``--set mesh=s`` picks the tracker's mesh
+another (``--workers`` and ``--executor`` do not apply); without ``--skill`` a sequence runs
+``track-fem``. ``--set mesh=s`` picks the tracker's mesh
 size (``vismanip track-deformable --mesh``). With ``--json OUT`` each finished trial is kept in
 ``OUT.trials.jsonl`` (``--resume`` continues a stopped campaign) and ``OUT`` is written atomically
 with the command, commit and date.
@@ -57,6 +58,8 @@ def run_tracking(args: argparse.Namespace) -> int:
     from ..bench.tracking_campaign import run_tracking_campaign
     from ._common import console, parse_options, provenance, write_json
 
+    if args.skill is None:  # a sequence's default skill: the FEM tracker
+        args.skill = "track-fem"
     if args.scenario not in SEQUENCES:
         raise ValueError(f"SCENARIO: a {args.skill} campaign runs on a deformable sequence ({', '.join(SEQUENCES)}), "
                          f"got {args.scenario!r}")
