@@ -138,6 +138,12 @@ class SimCamera:
 
     def reset(self, rng: np.random.Generator) -> None:
         self.rng = rng
+        # the pixel noise has its own stream, from a child of the generator's seed (it does not
+        # draw from ``rng``): SFC64, NumPy's fastest bit generator, since a 640x480 frame
+        # takes 230,400 64-bit draws (sim/pixel_noise.py)
+        seq = getattr(rng.bit_generator, "seed_seq", None)
+        seed = seq.spawn(1)[0] if isinstance(seq, np.random.SeedSequence) else np.random.SeedSequence(int(rng.integers(2**63)))
+        self.noise_rng = np.random.Generator(np.random.SFC64(seed))
         self.burst_left = 0  # frames still to lose in the current burst (fault knob)
         self.k = 0
         self.pending: list[_Pending] = []
@@ -230,7 +236,7 @@ class SimCamera:
         # clip(floor(mean + sigma z + 1/2), 0, 255), z iid standard normal per pixel, channel
         # and frame, drawn exactly in the integer domain (sim/pixel_noise.py)
         if c.noise_sigma > 0:
-            rgb = noisy_image(p.acc, p.n, c.noise_sigma, self.rng)
+            rgb = noisy_image(p.acc, p.n, c.noise_sigma, self.noise_rng)
         else:
             rgb = round_mean(p.acc, p.n)
         depth = None
