@@ -345,6 +345,21 @@ class CampaignResult:
             out[t.reason] = out.get(t.reason, 0) + 1
         return dict(sorted(out.items(), key=lambda kv: -kv[1]))
 
+    def safety_summary(self) -> dict[str, Any]:
+        """The safety monitor over the campaign (:mod:`vismanip.sim.safety`): the trials it stopped,
+        the checks that found a violation (summed over trials) and how many trials it watched."""
+        counts: dict[str, int] = {}
+        watched = 0
+        for t in self.per_trial:
+            s = (t.metrics or {}).get("safety")
+            if not s:
+                continue
+            watched += 1
+            for k, v in s["counts"].items():
+                counts[k] = counts.get(k, 0) + int(v)
+        return {"safety_stops": sum(t.outcome == "SAFETY_STOP" for t in self.per_trial),
+                "safety_violations": {k: v for k, v in counts.items() if v}, "safety_watched_trials": watched}
+
     def timing_medians(self) -> dict[str, float | None]:
         keys = sorted({k for t in self.per_trial for k in t.timing_s})
         out = {"wall_s": median_or_none([t.wall_s for t in self.per_trial]), "sim_s": median_or_none([t.sim_s for t in self.per_trial])}
@@ -386,6 +401,7 @@ class CampaignResult:
             "error_label": kind.error_label,
             "error_m_median": median_or_none(errors),
             "clipped_commands_total": int(sum(t.clipped_commands for t in self.per_trial)),
+            **self.safety_summary(),
             "calibration": self.calibration,
             "timing_medians": self.timing_medians(),
             "per_trial": [

@@ -222,6 +222,9 @@ def summary_table(result: CampaignResult, title: str | None = None) -> Table:
     t.add_row("outcomes", ", ".join(f"{k}: {v}" for k, v in d["reasons"].items()))
     t.add_row(f"median {d.get('error_label', 'catch error')}", _fmt(d["error_m_median"], " mm", 1000.0))
     t.add_row("clipped commands (all trials)", str(d["clipped_commands_total"]))
+    if d.get("safety_watched_trials"):
+        viol = ", ".join(f"{k}: {v}" for k, v in d["safety_violations"].items()) or "no violation"
+        t.add_row("safety stops (monitor)", f"{d['safety_stops']} of {d['safety_watched_trials']} trials ({viol})")
     tm = d["timing_medians"]
     t.add_row("median wall time per episode", _fmt(tm.get("wall_s"), " s"))
     for k in ("physics_s", "render_s", "skill_s"):  # parts of the wall time, not of the simulated time

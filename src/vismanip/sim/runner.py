@@ -242,6 +242,10 @@ class _EpisodeLoop:
             self._cameras_after_step()
             if self.rec is not None and world.step_count % self.obs_every == 0:
                 self._record_observer()
+            if getattr(world, "safety_stop", None) is not None:
+                # the arm's controller stopped it (sim/safety.py): the world brakes, the episode ends
+                task.ended_by = "safety stop"
+                break
             if task.after_step(world):
                 break
 
@@ -300,10 +304,16 @@ class _EpisodeLoop:
         world = self.world
         report = self.skill.report() or {}
         out = task.outcome(world, report)
+        success, reason, outcome, metrics = out.success, out.reason, out.kind.name, dict(out.metrics)
+        monitor = getattr(world, "safety", None)
+        if monitor is not None:
+            metrics["safety"] = monitor.as_dict()
+            if monitor.stop is not None:  # whatever the task would say, the arm was stopped
+                success, reason, outcome = False, "safety stop", "SAFETY_STOP"
         return EpisodeResult(
-            success=out.success,
-            reason=out.reason,
-            outcome=out.kind.name,
+            success=success,
+            reason=reason,
+            outcome=outcome,
             clipped_commands=world.command_counts.periods_clipped,
             control_cycles=self.cycles,
             clip_counts=world.command_counts.as_dict(),
@@ -315,7 +325,7 @@ class _EpisodeLoop:
             frames_dropped=sum(c.frames_dropped for c in world.cameras.values()),
             task=task.as_dict(),
             skill_report=report,
-            metrics=dict(out.metrics),
+            metrics=metrics,
             recording=self.rec,
             camera_paths={
                 name: (np.array(c.path_t), np.array(c.path_T).reshape(-1, 4, 4)) for name, c in world.cameras.items()

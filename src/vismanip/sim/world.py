@@ -23,9 +23,12 @@ from ..runtime import ArmState, JointCommand
 from .camera import SimCamera
 from .config import DriveConfig
 from .render import Renderer
+from .safety import SafetyConfig, SafetyMonitor
 from .scene import LabScene, SceneParts, build_scene
 
 __all__ = ["JointDrive", "World"]
+
+_BRAKE: dict[int, JointCommand] = {}  # the zero-velocity command of an n-joint arm (a safety stop)
 
 
 @dataclass
@@ -56,6 +59,8 @@ class World:
     parts : scene description (arm, tool, ball, cameras).
     drive : the arm's joint servo settings.
     limit_filter : margins of the command filter.
+    safety : the safety monitor's limits (:mod:`vismanip.sim.safety`); its first violation
+        brakes the arm and ends the episode.
     """
 
     def __init__(
@@ -63,6 +68,7 @@ class World:
         parts: SceneParts,
         drive: DriveConfig | None = None,
         limit_filter: LimitFilterConfig | None = None,
+        safety: SafetyConfig | None = None,
     ) -> None:
         self.scene: LabScene = build_scene(parts)
         self.model = self.scene.model
@@ -116,6 +122,15 @@ class World:
             [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_ACTUATOR, f"motor_{j}") for j in self.robot.joint_names]
         )
         assert len(self._qadr) == n
+        self._tau_max = np.array([self.model.actuator_ctrlrange[a, 1] if a >= 0 and self.model.actuator_ctrllimited[a]
+                                  else np.inf for a in self._act])
+        self.safety_config = safety or SafetyConfig()
+        self.safety: SafetyMonitor | None = None
+        if self.safety_config.enabled:
+            self.safety = SafetyMonitor(self.model, self.robot, list(self.scene.link_body_names), self.safety_config)
+            home = mujoco.MjData(self.model)  # what already touches at home is left out
+            home.qpos[self._qadr] = self.robot.q_home
+            self.safety.exclude_contacts_at_home(home)
 
     def apply_calibration(self, calibration) -> None:
         """Tell skills the measured camera parameters and drag constant of ``calibration``
@@ -185,6 +200,16 @@ class World:
         rng = rng or np.random.default_rng(0)
         for cam in self.cameras.values():
             cam.reset(np.random.default_rng(rng.integers(2**63)))
+        self._reset_safety()
+
+    def _reset_safety(self) -> None:
+        if self.safety is not None:
+            self.safety.reset()
+
+    @property
+    def safety_stop(self):
+        """The safety monitor's latched violation (:class:`~vismanip.sim.safety.SafetyViolation`), or None."""
+        return None if self.safety is None else self.safety.stop
 
     def rewind_clock(self) -> None:
         """Set the time back to zero where the physics stands (after a scene has settled
@@ -195,6 +220,7 @@ class World:
         self.step_count = 0
         self._tau = 0.0
         self._commanded = False
+        self._reset_safety()
 
     def set_ball_state(self, position: np.ndarray, velocity: np.ndarray) -> None:
         """Place the ball (world frame, m and m/s), without spin."""
@@ -269,6 +295,11 @@ class World:
                 raise ValueError("JointCommand.gripper: this arm has no gripper")
             lo, hi = self.model.actuator_ctrlrange[self.gripper_actuator]
             self.data.ctrl[self.gripper_actuator] = lo + cmd.gripper * (hi - lo)
+        if self.safety is not None:
+            s = self.arm_state()
+            self.safety.check_measured(self.data.time, self.data, s.q, s.qd)
+            if self.safety.stop is not None:
+                cmd = _BRAKE.get(n) or _BRAKE.setdefault(n, JointCommand(qd=np.zeros(n)))  # the stop: brake to rest
         self._cmd = cmd
         self._tau = 0.0
         self._commanded = True
@@ -288,8 +319,12 @@ class World:
         d = self.data
         if self._cmd.torque is not None:
             tau = np.asarray(self._cmd.torque, dtype=float)
+            if self.safety is not None:
+                self.safety.check_torque(d.time, tau, self._tau_max)
         else:
             q_ref, qd_ref, qdd_ref = self.filter.sample(self._tau)
+            if self.safety is not None:
+                self.safety.check_reference(d.time, q_ref, qd_ref, qdd_ref)
             mujoco.mj_fullM(self.model, d, self._M)
             q = d.qpos[self._qadr]
             qd = d.qvel[self._dadr]
