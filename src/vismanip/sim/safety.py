@@ -117,6 +117,7 @@ class SafetyMonitor:
         self.stop: SafetyViolation | None = None
         self.checks_run = 0
         self._link_bodies = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in self.link_body_names])
+        self._bodies = self._link_bodies[self._link_bodies >= 0]
         geoms = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{b}_geom") for b in self.link_body_names]
         self._capsules = [(i, g) for i, g in enumerate(geoms) if g >= 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE]
         # the props a link may not enter: static geoms (contact group "static"), except planes
@@ -127,6 +128,15 @@ class SafetyMonitor:
                        and self._is_static(int(m.geom_bodyid[g]))]
         self._pairs: list[tuple[int, int]] = []
         self._floor_z: dict[int, float] = {}
+        self._capsule_geoms = np.array([g for _, g in self._capsules], dtype=int)
+        self._floor_limit = np.full(len(self._capsules), self.config.floor_z_m - self.config.penetration_m)
+        # the limits as arrays once (RobotSpec builds them on every access): the checks run every step
+        r, c = self.robot, self.config
+        span = r.q_max - r.q_min
+        self._ref_lo, self._ref_hi = r.q_min - c.tolerance * span, r.q_max + c.tolerance * span
+        self._ref_v, self._ref_a = r.qd_max * (1 + c.tolerance), r.qdd_max * (1 + c.tolerance)
+        self._q_lo, self._q_hi = r.q_min - c.position_tolerance_rad, r.q_max + c.position_tolerance_rad
+        self._v_hi = c.velocity_factor * r.qd_max
 
     def _all_arm_bodies(self) -> list[int]:
         """The link bodies and every body below them (tool, hand, fingers)."""
@@ -164,6 +174,7 @@ class SafetyMonitor:
         mujoco.mj_kinematics(self.model, data)
         c = self.config
         self._floor_z = {g: min(c.floor_z_m, self._capsule_lowest_z(data, g)) for _, g in self._capsules}
+        self._floor_limit = np.array([self._floor_z[g] - c.penetration_m for _, g in self._capsules])
         self._pairs = []
         for (i, gi), (j, gj) in itertools.combinations(self._capsules, 2):
             if j - i < 2:
@@ -177,11 +188,14 @@ class SafetyMonitor:
     # ------------------------------------------------------------------ checks
     def check_reference(self, t_s: float, q_ref: np.ndarray, qd_ref: np.ndarray, qdd_ref: np.ndarray) -> None:
         """The joint servo's reference this step (after the limit filter)."""
-        r, tol = self.robot, self.config.tolerance
-        span = r.q_max - r.q_min
-        self._flag("command_position", t_s, (q_ref < r.q_min - tol * span) | (q_ref > r.q_max + tol * span), q_ref, "rad")
-        self._flag("command_velocity", t_s, np.abs(qd_ref) > r.qd_max * (1 + tol), qd_ref, "rad/s")
-        self._flag("command_acceleration", t_s, np.abs(qdd_ref) > r.qdd_max * (1 + tol), qdd_ref, "rad/s2")
+        pos = (q_ref < self._ref_lo) | (q_ref > self._ref_hi)
+        vel = np.abs(qd_ref) > self._ref_v
+        acc = np.abs(qdd_ref) > self._ref_a
+        if not (pos.any() or vel.any() or acc.any()):
+            return
+        self._flag("command_position", t_s, pos, q_ref, "rad")
+        self._flag("command_velocity", t_s, vel, qd_ref, "rad/s")
+        self._flag("command_acceleration", t_s, acc, qdd_ref, "rad/s2")
 
     def check_torque(self, t_s: float, tau: np.ndarray, tau_max: np.ndarray) -> None:
         """A torque command as it reaches the motors (``tau_max``: what each motor can give)."""
@@ -189,12 +203,11 @@ class SafetyMonitor:
 
     def check_measured(self, t_s: float, data: mujoco.MjData, q: np.ndarray, qd: np.ndarray) -> None:
         """The simulated arm's state (its joints and the link geometry at ``data``)."""
-        c, r = self.config, self.robot
+        c = self.config
         self.checks_run += 1
-        tol = c.position_tolerance_rad
-        self._flag("position", t_s, (q < r.q_min - tol) | (q > r.q_max + tol), q, "rad")
-        self._flag("velocity", t_s, np.abs(qd) > c.velocity_factor * r.qd_max, qd, "rad/s")
-        bodies = self._link_bodies[self._link_bodies >= 0]
+        self._flag("position", t_s, (q < self._q_lo) | (q > self._q_hi), q, "rad")
+        self._flag("velocity", t_s, np.abs(qd) > self._v_hi, qd, "rad/s")
+        bodies = self._bodies
         if c.workspace_min_m is not None and len(bodies):
             p = data.xpos[bodies]
             out = np.any((p < np.asarray(c.workspace_min_m)) | (p > np.asarray(c.workspace_max_m)), axis=1)
@@ -202,11 +215,14 @@ class SafetyMonitor:
                 k = int(np.flatnonzero(out)[0])
                 self._latch("workspace", t_s, f"{self.link_body_names[k]} at {np.round(p[k], 3).tolist()} m is outside the box "
                                                f"{list(c.workspace_min_m)}-{list(c.workspace_max_m)}")
-        for i, g in self._capsules:
-            z = self._capsule_lowest_z(data, g)
-            if z < self._floor_z.get(g, c.floor_z_m) - c.penetration_m:
-                self._latch("floor", t_s, f"{self.link_body_names[i]} reaches {z:.3f} m, below the floor at {c.floor_z_m} m")
-                break
+        if self._capsules:
+            g = self._capsule_geoms
+            z = data.geom_xpos[g, 2] - np.abs(data.geom_xmat[g, 8]) * self.model.geom_size[g, 1] - self.model.geom_size[g, 0]
+            below = z < self._floor_limit
+            if below.any():
+                k = int(np.flatnonzero(below)[0])
+                self._latch("floor", t_s, f"{self.link_body_names[self._capsules[k][0]]} reaches {z[k]:.3f} m, below the floor "
+                                          f"at {c.floor_z_m} m")
         for g1, g2 in self._pairs:
             d = self._distance(data, g1, g2, 0.01)
             if d < -c.penetration_m:
@@ -219,6 +235,11 @@ class SafetyMonitor:
                     self._latch("prop_collision", t_s, f"{self._name(g)} is {-d * 1e3:.1f} mm inside {self._name(prop)}")
                     return
 
+    def _flag(self, check: str, t_s: float, bad: np.ndarray, values: np.ndarray, unit: str) -> None:
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            self._latch(check, t_s, f"joint {j + 1} ({self.robot.joints[j].name}) at {float(values[j]):.4g} {unit}")
+
     def _capsule_lowest_z(self, data: mujoco.MjData, g: int) -> float:
         half = self.model.geom_size[g, 1]
         axis_z = data.geom_xmat[g].reshape(3, 3)[2, 2]
@@ -226,11 +247,6 @@ class SafetyMonitor:
 
     def _name(self, g: int) -> str:
         return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
-
-    def _flag(self, check: str, t_s: float, bad: np.ndarray, values: np.ndarray, unit: str) -> None:
-        if np.any(bad):
-            j = int(np.flatnonzero(bad)[0])
-            self._latch(check, t_s, f"joint {j + 1} ({self.robot.joints[j].name}) at {float(values[j]):.4g} {unit}")
 
     def _latch(self, check: str, t_s: float, detail: str) -> None:
         self.counts[check] += 1
