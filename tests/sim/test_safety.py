@@ -96,7 +96,7 @@ def test_a_workspace_box_stops_the_episode_with_a_safety_stop():
     assert stop["check"] == "workspace" and "outside the box" in stop["detail"] and res.sim_s < 0.01
 
 
-def test_over_limit_commands_are_clipped_before_the_arm_and_a_torque_beyond_the_motor_stops_it(world):
+def test_over_limit_commands_are_clipped_before_the_arm_and_an_overspeed_stops_it(world):
     rng = np.random.default_rng(1)
     world.reset(Q_READY)
     for k in range(600):
@@ -109,7 +109,12 @@ def test_over_limit_commands_are_clipped_before_the_arm_and_a_torque_beyond_the_
     world.reset(Q_READY)
     world.command(JointCommand(torque=np.r_[2.0 * PANDA.torque_max[0], np.zeros(6)]))
     world.step()
-    assert world.safety_stop is not None and world.safety_stop.check == "command_torque"
+    # a torque beyond the motor is clipped by the torque stage and counted: it never reaches the arm
+    assert world.safety_stop is None and world.command_counts.torque == 1
+    # a joint spinning beyond its speed limit (a measured violation) stops the arm
+    world.data.qvel[world._dadr[0]] = 2.0 * PANDA.qd_max[0]
+    world.command(JointCommand(torque=np.zeros(7)))
+    assert world.safety_stop is not None and world.safety_stop.check == "velocity"
     assert "joint 1" in world.safety_stop.detail
     world.command(JointCommand(torque=np.zeros(7)))  # after a stop the arm brakes, whatever is asked
     assert world._cmd.qd is not None and not np.any(world._cmd.qd)

@@ -58,7 +58,10 @@ class JointSpec:
     qd_max : velocity limit (symmetric), rad/s.
     qdd_max : acceleration limit (symmetric), rad/s^2.
     jerk_max : jerk limit (symmetric), rad/s^3; inf when unknown.
-    torque_max : effort limit (symmetric), N m or N.
+    torque_max : effort limit (symmetric), N m or N: a servo's stall torque.
+    no_load_speed : speed at which the motor's torque-speed line reaches zero, rad/s (or m/s):
+        the torque available in the direction of motion falls linearly from ``torque_max`` at
+        rest to 0 at this speed (a DC servo's line); inf: ``torque_max`` at every speed.
     mass : link mass, kg.
     com : (3,) centre of mass in the link frame, m; None to place it at the middle of the link.
     inertia : (3,) principal moments about the centre of mass, in the link frame's axes,
@@ -75,6 +78,7 @@ class JointSpec:
     qdd_max: float
     jerk_max: float = math.inf
     torque_max: float = math.inf
+    no_load_speed: float = math.inf
     kind: Literal["revolute", "prismatic"] = "revolute"
     q_offset: float = 0.0
     mass: float = 1.0
@@ -95,7 +99,7 @@ class JointSpec:
             raise ConfigError(f"joint {self.name}: kind must be 'revolute' or 'prismatic', got {self.kind!r}")
         if not self.q_min < self.q_max:
             raise ConfigError(f"joint {self.name}: expected q_min < q_max, got {self.q_min!r} >= {self.q_max!r}")
-        for attr in ("qd_max", "qdd_max", "jerk_max", "torque_max", "mass", "link_radius"):
+        for attr in ("qd_max", "qdd_max", "jerk_max", "torque_max", "no_load_speed", "mass", "link_radius"):
             if not getattr(self, attr) > 0:
                 raise ConfigError(f"joint {self.name}: {attr} must be > 0, got {getattr(self, attr)!r}")
 
@@ -166,6 +170,10 @@ class RobotSpec:
     @property
     def torque_max(self) -> np.ndarray:
         return self._arr("torque_max")
+
+    @property
+    def no_load_speed(self) -> np.ndarray:
+        return self._arr("no_load_speed")
 
     @property
     def joint_names(self) -> list[str]:
@@ -317,6 +325,7 @@ def _joint(i, name, T_prev, axis, limits, masses, radii, q_offset: float = 0.0) 
         qdd_max=float(limits["qdd_max"][i]),
         jerk_max=float(limits.get("jerk_max", n_inf)[i]),
         torque_max=float(limits.get("torque_max", n_inf)[i]),
+        no_load_speed=float(limits.get("no_load_speed", n_inf)[i]),
         mass=float(masses[i]),
         link_radius=float(radii[i]),
     )

@@ -70,9 +70,20 @@ class DriveConfig:
     it is below the command interface and invisible to skills.
 
     bandwidth_hz : natural frequency of the tracking error dynamics, Hz (kp = w^2, kd = 2 w).
+    torque_speed_line : torque commands get what the motors give at speed (the servo's
+        torque-speed line, robot/limits.py ``TorqueLimitStage``) rather than their stall torque
+        at every speed. Off by default: the toss planner does not respect the line yet; with it,
+        the toss's closed-loop throw saturates and the safety monitor stops it.
+    torque_range_guard : torque commands are also shaped so that no joint exceeds its speed
+        limit or runs into its range (``TorqueLimitStage`` step 2). Off by default: a real
+        torque interface does not shape torques, its controller stops the arm on a violation
+        (the safety monitor does that in either case); with the guard on, the toss's throws
+        change (it brakes toward the range limits the planner's throws come close to).
     """
 
     bandwidth_hz: float = 30.0
+    torque_speed_line: bool = False
+    torque_range_guard: bool = False
 
     def __post_init__(self) -> None:
         check_range("drive.bandwidth_hz", self.bandwidth_hz, 1.0, 100.0)

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from ..robot.limits import JointLimitFilter, LimitFilterConfig
+from ..robot.limits import JointLimitFilter, LimitFilterConfig, TorqueLimitStage
 from ..robot.spec import RobotSpec
 from ..runtime import ArmState, JointCommand
 from .camera import SimCamera
@@ -79,6 +79,12 @@ class World:
         self.drive = JointDrive(drive or DriveConfig())
         self.control_period = 1.0 / parts.physics.control_rate_hz
         self.filter = JointLimitFilter(self.robot, self.control_period, limit_filter or LimitFilterConfig())
+        # torque commands pass their own limit stage, counted with the motion filter's clips
+        self.torque_stage = TorqueLimitStage(self.robot, self.control_period, self.filter.counts,
+                                             limit_filter or LimitFilterConfig(),
+                                             torque_speed_line=(drive or DriveConfig()).torque_speed_line,
+                                             range_guard=(drive or DriveConfig()).torque_range_guard)
+        self._torque = np.zeros(self.robot.n)
         n = self.robot.n
         self._qadr = np.array([self.model.jnt_qposadr[self._jid(j)] for j in self.robot.joint_names])
         self._dadr = np.array([self.model.jnt_dofadr[self._jid(j)] for j in self.robot.joint_names])
@@ -304,12 +310,17 @@ class World:
         self._tau = 0.0
         self._commanded = True
         if cmd.torque is not None:
-            # torque control bypasses the motion filter (the actuators still clip at the torque
-            # limits, and the joint-range stops are physical); the filter follows the arm so
-            # that a later motion command starts from where the arm is
+            # a torque command passes the torque stage (the motors' torque-speed line, the joint
+            # speeds and ranges: robot/limits.py); the motion filter follows the arm so that a
+            # later motion command starts from where the arm is
             s = self.arm_state()
-            self.filter.reset(s.q, s.qd)
-            return False
+            d = self.data
+            mujoco.mj_fullM(self.model, d, self._M)
+            counts = self.torque_stage.counts = self.filter.counts  # (a new episode's counts after a reset)
+            before = counts.periods_clipped
+            self._torque = self.torque_stage.limit(cmd.torque, s.q, s.qd, self._M[self._ix], d.qfrc_bias[self._dadr])
+            self.filter.reset(s.q, s.qd, keep_counts=True)
+            return counts.periods_clipped > before
         return self.filter.step(cmd.q, cmd.qd)
 
     def step(self) -> None:
@@ -318,7 +329,7 @@ class World:
             self.command(self._cmd)  # no new command this period: repeat the last one
         d = self.data
         if self._cmd.torque is not None:
-            tau = np.asarray(self._cmd.torque, dtype=float)
+            tau = self._torque
             if self.safety is not None:
                 self.safety.check_torque(d.time, tau, self._tau_max)
         else:

@@ -71,9 +71,10 @@ OMX_GRIPPER = {"finger_origin": (0.0817, 0.021, 0.0), "finger_travel": (-0.010, 
 # No-load speed of the XM430-W350 at 12 V: 46 rpm = 4.82 rad/s; the URDF uses 4.8 rad/s.
 QD_MAX = 4.8
 # Stall torque of the XM430-W350 at 12 V (ROBOTIS e-Manual), N m. A torque-controlled servo
-# cannot give this at speed (the torque-speed line falls to 0 at 4.8 rad/s); the lab's torque
-# actuators use it as a constant bound.
+# cannot give this at speed: its torque-speed line falls to 0 at the no-load speed, 4.8 rad/s
+# (the lab's torque limit stage, robot/limits.py TorqueLimitStage, follows that line).
 TORQUE_MAX = 4.1
+NO_LOAD_SPEED = 4.8
 # Acceleration limit, rad/s^2. Not published. Derived: with the inertials below the largest
 # diagonal entry of M(q) over the joint ranges is 0.0214 kg m^2 (joints 1 and 2, arm
 # stretched) and the largest gravity torque 0.85 N m (joint 2), so the stall torque could
@@ -90,6 +91,7 @@ OMX_LIMITS = {
     "qd_max": (QD_MAX,) * 4,
     "qdd_max": (QDD_MAX,) * 4,
     "torque_max": (TORQUE_MAX,) * 4,
+    "no_load_speed": (NO_LOAD_SPEED,) * 4,
 }
 
 # URDF link1 (the fixed base): 0.0791 kg; not part of the moving chain.
