@@ -124,6 +124,8 @@ class OnlineTrajectory:
         self.limits = limits
         self._otg = ruckig.Ruckig(n, period_s)
         self._out = ruckig.OutputParameter(n)
+        # one input, its constant limits set once: building it anew cost ~20 us a period
+        self._inp = _input(n, np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), limits, None)
         self.q = np.zeros(n)
         self.qd = np.zeros(n)
         self.qdd = np.zeros(n)
@@ -137,7 +139,13 @@ class OnlineTrajectory:
     def step(self, q_target: np.ndarray, qd_target: np.ndarray, arrive_in_s: float | None = None) -> bool:
         """Advance one period toward the target; ``arrive_in_s`` asks for arrival no earlier
         than that (ruckig's minimum duration). Returns False if ruckig failed (state kept)."""
-        inp = _input(self.n, self.q, self.qd, self.qdd, q_target, np.clip(qd_target, -self.limits.qd_max, self.limits.qd_max), self.limits, arrive_in_s)
+        inp = self._inp
+        inp.current_position = self.q.tolist()
+        inp.current_velocity = self.qd.tolist()
+        inp.current_acceleration = self.qdd.tolist()
+        inp.target_position = np.asarray(q_target, dtype=float).tolist()
+        inp.target_velocity = np.clip(qd_target, -self.limits.qd_max, self.limits.qd_max).astype(float).tolist()
+        inp.minimum_duration = float(arrive_in_s) if arrive_in_s is not None and arrive_in_s > 0 else None
         try:
             res = self._otg.update(inp, self._out)
         except (RuntimeError, ruckig.RuckigError):
