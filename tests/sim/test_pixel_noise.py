@@ -5,6 +5,7 @@ independent per pixel, channel and frame."""
 import numpy as np
 import pytest
 
+from vismanip.sim import pixel_noise
 from vismanip.sim.pixel_noise import noisy_image, offset_pmf, round_mean
 
 
@@ -35,6 +36,31 @@ def test_the_offsets_follow_the_rounded_gaussian_exactly():
     # the tails (|k| >= 6: 3 sigma and beyond, where the table's escapes matter) are there
     tail = np.count_nonzero(np.abs(d) >= 6)
     e_tail = float(p[np.abs(ks) >= 6].sum()) * N
+    assert abs(tail - e_tail) < 5 * np.sqrt(e_tail)
+
+
+def _chi2_ok(d, ks, p):
+    N = d.size
+    counts = np.array([np.count_nonzero(d == k) for k in ks])
+    expected = p * N
+    big = expected >= 20
+    obs = np.r_[counts[big], counts[~big].sum()]
+    exp = np.r_[expected[big], expected[~big].sum()]
+    chi2 = float(np.sum((obs - exp) ** 2 / exp))
+    dof = len(obs) - 1
+    return chi2 < dof + 5 * np.sqrt(2 * dof), (chi2, dof)
+
+
+def test_the_exact_fallbacks_keep_the_distribution(monkeypatch):
+    """With the second stage's buffer (nearly) empty every escaped pixel takes the exact
+    fallback draws: the distribution is the same."""
+    monkeypatch.setattr(pixel_noise, "_SECOND_DIV", 1 << 20)
+    d = _frames(4, shape=(200, 300, 3))
+    ks, p = offset_pmf(2.0)
+    ok, info = _chi2_ok(d, ks, p)
+    assert ok, info
+    tail = np.count_nonzero(np.abs(d) >= 4)  # 2 sigma: where the first stage escapes
+    e_tail = float(p[np.abs(ks) >= 4].sum()) * d.size
     assert abs(tail - e_tail) < 5 * np.sqrt(e_tail)
 
 

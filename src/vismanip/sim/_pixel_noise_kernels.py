@@ -1,51 +1,51 @@
 """Numba kernel of :mod:`vismanip.sim.pixel_noise` (imported on the first noisy frame).
 
-One pass over the pixels: the 16-bit uniform of each pixel picks its offset ``k`` in the table
-of its remainder class; the value ``q + k`` is clipped to [0, 255]; pixels whose uniform falls
-on an escape entry are listed for the exact second stage (done in numpy by the caller).
+One pass over the pixels: the pixel's 8-bit uniform picks its offset ``k`` in the first-stage
+table of its remainder class (256 entries); on an escape entry the next 16-bit uniform of the
+second buffer picks it in the second-stage table (65,536 entries); the value ``q + k`` is
+clipped to [0, 255]. Pixels whose second-stage uniform falls on an escape entry are listed in
+``esc_a``, and pixels that found the second buffer used up (it holds twice the expected need)
+in ``esc_b``: the caller draws both exactly (numpy).
 """
 
 from __future__ import annotations
 
 from numba import njit
 
-ESCAPE = -32768  # the table's escape entry (no offset is this large)
+ESCAPE = -32768  # the tables' escape entry (no offset is this large)
 
 
 @njit(cache=True, nogil=True)
-def noisy_single(img, u16, lut, out, esc):  # pragma: no cover - compiled
-    """``n == 1``: img (N,) uint8, u16 (>= N,) uint16, lut (1, 65536) int16 -> out (N,) uint8;
-    returns the number of escapes written to ``esc`` (pixel indices)."""
-    m = 0
-    table = lut[0]
-    for i in range(img.size):
-        k = table[u16[i]]
-        v = img[i]
-        if k == ESCAPE:
-            esc[m] = i
-            m += 1
-        else:
-            v = v + k
-        out[i] = 0 if v < 0 else (255 if v > 255 else v)
-    return m
-
-
-@njit(cache=True, nogil=True)
-def noisy_mean(acc, n, u16, lut, out, esc):  # pragma: no cover - compiled
-    """``n > 1`` sub-frames: acc (N,) integer sums of n renders; the mean's integer part ``q``
-    and remainder ``r`` (``acc = q n + r``) pick the table row ``r``. Escapes keep ``q``."""
-    m = 0
+def noisy_mean(acc, n, u8, u16, t1, t2, out, esc_a, esc_b):  # pragma: no cover - compiled
+    """acc (N,) uint8 render (n == 1) or integer sums of n renders; tables t1 (n, 256), t2
+    (n, 65536) int16 -> out (N,) uint8; returns the numbers of escapes (esc_a, esc_b), whose
+    pixels hold ``clip(q)`` until the caller adds their offsets."""
+    ma = 0
+    mb = 0
+    j = 0
+    n2 = u16.size
     inv = 1.0 / n
     for i in range(acc.size):
         a = acc[i]
-        q = int((a + 0.5) * inv)  # exact: (a + 1/2) / n is at least 1 / (2 n) from an integer
-        r = a - q * n
-        k = lut[r, u16[i]]
-        v = q
-        if k == ESCAPE:
-            esc[m] = i
-            m += 1
+        if n == 1:
+            q = a
+            r = 0
         else:
-            v = q + k
+            q = int((a + 0.5) * inv)  # exact: (a + 1/2) / n is at least 1 / (2 n) from an integer
+            r = a - q * n
+        k = t1[r, u8[i]]
+        if k == ESCAPE:
+            if j < n2:
+                k = t2[r, u16[j]]
+                j += 1
+                if k == ESCAPE:
+                    esc_a[ma] = i
+                    ma += 1
+                    k = 0
+            else:
+                esc_b[mb] = i
+                mb += 1
+                k = 0
+        v = q + k
         out[i] = 0 if v < 0 else (255 if v > 255 else v)
-    return m
+    return ma, mb

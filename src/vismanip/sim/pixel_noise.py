@@ -10,18 +10,24 @@ part). So the offset is drawn directly from its exact distribution
 
     P(k | f) = Phi((k + 1/2 - f) / sigma) - Phi((k - 1/2 - f) / sigma),
 
-by Marsaglia's table method (G. Marsaglia, "Generating discrete random variables in a computer",
-Comm. ACM 6(1), 1963): each pixel takes 16 random bits, ``u``; ``floor(65536 P(k))`` entries of a
-65536-entry table hold ``k``, the remaining entries (their total is the sum of the rounded-off
-parts, < 30 / 65536) are escapes, and an escaped pixel draws ``k`` from the rounded-off parts'
-distribution (:meth:`numpy.random.Generator.choice`, double precision). The offsets then have
-the distribution above exactly (to double precision: the tails to |k| = 8 sigma + 2, beyond
-which P < 1e-15), so the image has the same distribution as the float pipeline's, Gaussian and
-independent per pixel, channel and frame, at ~2 ms a frame. The random stream is not the float
-pipeline's: the same seed gives other noise (and other campaign trials) than before issue 17.
+by Marsaglia's table method in two stages (G. Marsaglia, "Generating discrete random variables in
+a computer", Comm. ACM 6(1), 1963): each pixel takes 8 random bits, ``u``; ``floor(256 P(k))``
+entries of a 256-entry table hold ``k`` and the remaining ones (3 % of the mass for sigma = 2)
+are escapes; an escaped pixel takes 16 more bits into a 65,536-entry table of the rounded-off
+parts' distribution, whose own remainder (< 30 / 65536 of it) escapes to an exact draw
+(:meth:`numpy.random.Generator.choice`, double precision). The offsets then have the
+distribution above exactly (to double precision: the tails to |k| = 8 sigma + 2, beyond which
+P < 1e-15), so the image has the same distribution as the float pipeline's, Gaussian and
+independent per pixel, channel and frame, with 9 random bits a value on average instead of a
+float normal's 32 and more (the CPU time of a frame: ``vismanip speed``'s noise stage,
+docs/results/issue17_speed_before_after.json). The random stream is not the float pipeline's: the
+same seed gives other noise (and other campaign trials) than before issue 17.
 
-The 16-bit uniforms come from the camera's generator (``bit_generator.random_raw``: four per
-64-bit output); the table look-up, the clip and the escapes' list are one Numba pass
+The uniforms come from the camera's noise generator (``bit_generator.random_raw``: eight 8-bit
+uniforms a 64-bit draw, and for the second stage a buffer of ``N / 16`` 16-bit uniforms a frame
+of ``N`` values, twice the expected need; a pixel that finds it used up draws its second stage
+exactly too);
+the table look-ups, the clip and the escapes' lists are one Numba pass
 (:mod:`._pixel_noise_kernels`).
 """
 
@@ -36,6 +42,7 @@ __all__ = ["offset_pmf", "noisy_image", "round_mean"]
 
 _BITS = 16
 _SIZE = 1 << _BITS
+_SECOND_DIV = 64  # the second stage's buffer: one 64-bit draw (four 16-bit uniforms) per 64 values
 
 
 def offset_pmf(sigma: float, f: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
@@ -59,21 +66,29 @@ def offset_pmf(sigma: float, f: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
 
 
 @lru_cache(maxsize=16)
-def _tables(sigma: float, n: int) -> tuple[np.ndarray, tuple[tuple[np.ndarray, np.ndarray], ...]]:
-    """The look-up table (n, 65536) int16 (the offset, or the escape entry) for each remainder
-    ``r`` of the sum of ``n`` renders, and each row's escape distribution (offsets, pmf)."""
+def _tables(sigma: float, n: int):
+    """For each remainder ``r`` of the sum of ``n`` renders: the first-stage table (n, 256), the
+    second-stage table (n, 65536) (int16 offsets or the escape entry), and the exact
+    distributions (offsets, pmf) of a second-stage escape and of the second stage itself."""
     from ._pixel_noise_kernels import ESCAPE
 
-    lut = np.full((n, _SIZE), ESCAPE, np.int16)
-    escapes = []
+    t1 = np.full((n, 256), ESCAPE, np.int16)
+    t2 = np.full((n, _SIZE), ESCAPE, np.int16)
+    escapes, second = [], []
     for r in range(n):
         ks, p = offset_pmf(sigma, r / n)
-        counts = np.floor(p * _SIZE).astype(np.int64)
-        lut[r, : counts.sum()] = np.repeat(ks, counts)
-        rest = p - counts / _SIZE
-        escapes.append((ks, rest / rest.sum()))
-    lut.setflags(write=False)
-    return lut, tuple(escapes)
+        c1 = np.floor(p * 256).astype(np.int64)
+        t1[r, : c1.sum()] = np.repeat(ks, c1)
+        rest = p - c1 / 256  # what the first stage leaves: the second stage's distribution
+        q = rest / rest.sum()
+        c2 = np.floor(q * _SIZE).astype(np.int64)
+        t2[r, : c2.sum()] = np.repeat(ks, c2)
+        rest2 = q - c2 / _SIZE
+        escapes.append((ks, rest2 / rest2.sum()))
+        second.append((ks, q))
+    t1.setflags(write=False)
+    t2.setflags(write=False)
+    return t1, t2, tuple(escapes), tuple(second)
 
 
 def round_mean(acc: np.ndarray, n: int) -> np.ndarray:
@@ -91,7 +106,8 @@ def noisy_image(acc: np.ndarray, n: int, sigma: float, rng: np.random.Generator)
     acc : (H, W, C) uint8 render (``n == 1``) or unsigned integer sum of ``n`` renders.
     n : number of summed renders (>= 1).
     sigma : noise standard deviation, grey levels (> 0).
-    rng : the camera's generator (advanced by ``ceil(size / 4)`` 64-bit draws, plus the escapes).
+    rng : the camera's noise generator (advanced by ``ceil(size / 8) + ceil(size / 64)`` 64-bit
+        draws, plus the exact escapes).
 
     Returns
     -------
@@ -103,26 +119,25 @@ def noisy_image(acc: np.ndarray, n: int, sigma: float, rng: np.random.Generator)
         raise ValueError(f"acc: expected unsigned integer renders, got dtype {acc.dtype}")
     from . import _pixel_noise_kernels as kern
 
-    lut, escapes = _tables(float(sigma), int(n))
+    t1, t2, escapes, second = _tables(float(sigma), int(n))
     flat = np.ascontiguousarray(acc).reshape(-1)
     size = flat.size
-    u16 = rng.bit_generator.random_raw((size + 3) // 4).view(np.uint16)
+    if n == 1 and flat.dtype != np.uint8:
+        raise ValueError(f"acc: expected a uint8 render for n = 1, got dtype {flat.dtype}")
+    u8 = rng.bit_generator.random_raw((size + 7) // 8).view(np.uint8)
+    u16 = rng.bit_generator.random_raw((size + _SECOND_DIV - 1) // _SECOND_DIV).view(np.uint16)
     out = np.empty(size, np.uint8)
-    esc = np.empty(size, np.intp)
-    if n == 1:
-        if flat.dtype != np.uint8:
-            raise ValueError(f"acc: expected a uint8 render for n = 1, got dtype {flat.dtype}")
-        m = kern.noisy_single(flat, u16, lut, out, esc)
-    else:
-        m = kern.noisy_mean(flat, int(n), u16, lut, out, esc)
-    if m:
-        idx = esc[:m]
-        a = flat[idx].astype(np.int64)
-        q, r = np.divmod(a, n)
-        k = np.empty(m, np.int64)
+    esc_a = np.empty(size, np.intp)
+    esc_b = np.empty(size, np.intp)
+    ma, mb = kern.noisy_mean(flat, int(n), u8, u16, t1, t2, out, esc_a, esc_b)
+    for idx, dists in ((esc_a[:ma], escapes), (esc_b[:mb], second)):
+        if len(idx) == 0:
+            continue
+        q, r = np.divmod(flat[idx].astype(np.int64), n)
+        k = np.empty(len(idx), np.int64)
         for cls in np.unique(r):
             sel = r == cls
-            ks, p = escapes[int(cls)]
+            ks, p = dists[int(cls)]
             k[sel] = ks[rng.choice(len(ks), size=int(np.count_nonzero(sel)), p=p)]
         out[idx] = np.clip(q + k, 0, 255)
     return out.reshape(acc.shape)
