@@ -9,8 +9,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # Mesa's llvmpipe (EGL without a GPU) rasterises in the rendering thread itself: one lab, one
-# core (its default, a rasteriser thread per core, saved no CPU and lengthened the episodes'
-# wall time on a shared machine, docs/results/issue17_speed_before_after.json; a campaign
-# already runs one lab per core); set LP_NUM_THREADS to change it
+# core, whose CPU time is the rendering thread's (llvmpipe's default, a rasteriser thread per
+# core, used about as much CPU in all, docs/results/issue17_speed_before_after.json, and a
+# campaign already runs one lab per core); set LP_NUM_THREADS to change it
 os.environ.setdefault("LP_NUM_THREADS", "0")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"] if os.environ["MUJOCO_GL"] != "glfw" else "")
