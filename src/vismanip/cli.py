@@ -20,7 +20,7 @@ from . import __version__
 COMMANDS = (
     "catch", "bench", "scenarios", "speed", "estimate_throw", "throw_bound", "ball_detector_bench", "calibrate",
     "intercept", "blur_velocity", "blur_synthetic", "toss", "plan_toss", "stereo_plots", "stereo_points",
-    "quadric_study", "grasp", "track_ball", "arm_server", "track_deformable", "aerial",
+    "quadric_study", "grasp", "track_ball", "arm_server", "track_deformable", "aerial", "safety",
 )
 
 

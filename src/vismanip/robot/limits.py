@@ -90,9 +90,7 @@ class ClipCounts:
     acceleration: int = 0
     position: int = 0
     position_over_acceleration: int = 0
-    torque: int = 0  # a torque command beyond the motor's torque-speed line (TorqueLimitStage)
-    torque_velocity: int = 0  # ... that would have driven a joint beyond its speed limit
-    torque_position: int = 0  # ... or into its range
+    torque: int = 0  # a torque command beyond what the motors give (TorqueLimitStage)
     periods_clipped: int = 0
     periods: int = 0
 
@@ -265,61 +263,45 @@ class JointLimitFilter:
 
 
 class TorqueLimitStage:
-    """The limit stage of torque commands: the motors as they are, joint speeds and ranges.
+    """The limit stage of torque commands: the motors as they are.
 
-    Each control period a torque command ``tau`` (N m) passes, in order:
+    Each control period a torque command ``tau`` (N m) is clipped to what the motors can give. A
+    servo's torque-speed line: driving in the direction of motion a motor gives at most
+    ``torque_max (1 - |qd| / no_load_speed)`` (zero at the no-load speed); braking (torque
+    against the motion) it gives up to ``torque_max``. Without a no-load speed in the spec, or
+    with ``torque_speed_line=False``, the bound is ``torque_max`` at every speed. Each clip is
+    counted in the :class:`ClipCounts` shared with the motion filter, so that a campaign's
+    clipped commands count torque commands too.
 
-    1. **the motor**: a servo's torque-speed line. Driving in the direction of motion the motor
-       gives at most ``torque_max (1 - |qd| / no_load_speed)`` (zero at the no-load speed);
-       braking (torque against the motion) it gives up to ``torque_max``. Without a no-load
-       speed in the spec the bound is ``torque_max`` at every speed.
-    2. **speed and range**: the acceleration the torque would give, ``qdd = M^-1 (tau - b)``
-       (``M`` the joint-space inertia, ``b`` gravity and Coriolis), may not take the joint past
-       its speed limit, nor toward a range limit faster than it can stop before it at the joint's
-       acceleration limit (the braking bound of :class:`JointLimitFilter`). Where it would, the
-       torque is replaced by the one that reaches the bound, ``M qdd' + b``, clipped to the motor
-       again.
-
-    Each clip is counted in the :class:`ClipCounts` shared with the motion filter, so that a
-    campaign's clipped commands count torque commands too.
+    Joint speeds and ranges are not shaped here: a real torque interface passes torques through,
+    and its controller stops the arm when a joint breaks a limit; in the lab the safety monitor
+    (:mod:`vismanip.sim.safety`) does that. (A guard that replaced the torque by the one reaching
+    the speed or braking bound, ``M qdd' + b``, was tried and dropped: with the motors saturating
+    and the wrists' small inertia it redistributed torque over the coupled joints and made
+    overspeeds worse.)
 
     Parameters
     ----------
-    spec : the arm (``torque_max``, ``no_load_speed``, ``qd_max``, ``qdd_max``, ranges).
-    period_s : control period T, s.
+    spec : the arm (``torque_max``, ``no_load_speed``).
     counts : where to count (the motion filter's counts).
-    config : the motion filter's margins (the same margins inside the speed and range limits).
-    torque_speed_line : follow the motors' torque-speed line (step 1); False: ``torque_max`` at
-        every speed.
-    range_guard : apply step 2; False: only the motors' limits (the joint speeds and ranges
-        are then the safety monitor's to watch, as on a real torque interface).
+    torque_speed_line : follow the motors' torque-speed line; False: ``torque_max`` at every speed.
     """
 
-    def __init__(self, spec: RobotSpec, period_s: float, counts: ClipCounts, config: LimitFilterConfig | None = None,
-                 torque_speed_line: bool = True, range_guard: bool = True) -> None:
-        if not period_s > 0:
-            raise ValueError(f"TorqueLimitStage.period_s: expected > 0 s, got {period_s!r}")
-        c = config or LimitFilterConfig()
-        self.period_s = float(period_s)
+    def __init__(self, spec: RobotSpec, counts: ClipCounts, torque_speed_line: bool = True) -> None:
         self.counts = counts
         self.tau_max = spec.torque_max
         # without the line, the stall torque at every speed (the lab's ideal motor)
         self.w0 = spec.no_load_speed if torque_speed_line else np.full(spec.n, np.inf)
-        self.range_guard = bool(range_guard)
-        self.v_max = spec.qd_max * (1.0 - c.margin)
-        self.a_max = spec.qdd_max * (1.0 - c.margin)
-        self.q_lo = spec.q_min + c.position_margin
-        self.q_hi = spec.q_max - c.position_margin
 
     def motor_bounds(self, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The torque range ``(lo, hi)`` the motors can give at joint speeds ``qd`` (step 1)."""
+        """The torque range ``(lo, hi)`` the motors can give at joint speeds ``qd``."""
         drive = self.tau_max * np.clip(1.0 - np.abs(qd) / self.w0, 0.0, 1.0)
         hi = np.where(qd > 0, drive, self.tau_max)
         lo = np.where(qd < 0, -drive, -self.tau_max)
         return lo, hi
 
-    def limit(self, tau: np.ndarray, q: np.ndarray, qd: np.ndarray, M: np.ndarray, bias: np.ndarray) -> np.ndarray:
-        """The torque to apply for this period (module doc); counts what it changed."""
+    def limit(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """The torque to apply for this period at joint speeds ``qd``; counts a clip."""
         tau = np.asarray(tau, dtype=float)
         if tau.shape != self.tau_max.shape or not np.all(np.isfinite(tau)):
             raise ValueError(f"torque command must give {len(self.tau_max)} finite values, got {tau!r}")
@@ -327,27 +309,7 @@ class TorqueLimitStage:
         c.periods += 1
         lo, hi = self.motor_bounds(qd)
         out = np.clip(tau, lo, hi)
-        clipped = False
         if np.any(out != tau):
             c.torque += 1
-            clipped = True
-        if not self.range_guard:
-            if clipped:
-                c.periods_clipped += 1
-            return out
-        T = self.period_s
-        v = qd + np.linalg.solve(M, out - bias) * T
-        v_hi = np.minimum(self.v_max, braking_speed(self.q_hi - q, qd, self.a_max, T))
-        v_lo = np.maximum(-self.v_max, -braking_speed(q - self.q_lo, -qd, self.a_max, T))
-        v_ok = np.clip(v, v_lo, v_hi)
-        if np.any(np.abs(v_ok - v) > 1e-12):
-            over_speed = np.any((np.abs(v) > self.v_max) & (np.abs(v_ok - v) > 1e-12))
-            if over_speed:
-                c.torque_velocity += 1
-            else:
-                c.torque_position += 1
-            out = np.clip(M @ ((v_ok - qd) / T) + bias, lo, hi)
-            clipped = True
-        if clipped:
             c.periods_clipped += 1
         return out

@@ -74,16 +74,10 @@ class DriveConfig:
         torque-speed line, robot/limits.py ``TorqueLimitStage``) rather than their stall torque
         at every speed. Off by default: the toss planner does not respect the line yet; with it,
         the toss's closed-loop throw saturates and the safety monitor stops it.
-    torque_range_guard : torque commands are also shaped so that no joint exceeds its speed
-        limit or runs into its range (``TorqueLimitStage`` step 2). Off by default: a real
-        torque interface does not shape torques, its controller stops the arm on a violation
-        (the safety monitor does that in either case); with the guard on, the toss's throws
-        change (it brakes toward the range limits the planner's throws come close to).
     """
 
     bandwidth_hz: float = 30.0
     torque_speed_line: bool = False
-    torque_range_guard: bool = False
 
     def __post_init__(self) -> None:
         check_range("drive.bandwidth_hz", self.bandwidth_hz, 1.0, 100.0)

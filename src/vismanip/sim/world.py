@@ -80,10 +80,8 @@ class World:
         self.control_period = 1.0 / parts.physics.control_rate_hz
         self.filter = JointLimitFilter(self.robot, self.control_period, limit_filter or LimitFilterConfig())
         # torque commands pass their own limit stage, counted with the motion filter's clips
-        self.torque_stage = TorqueLimitStage(self.robot, self.control_period, self.filter.counts,
-                                             limit_filter or LimitFilterConfig(),
-                                             torque_speed_line=(drive or DriveConfig()).torque_speed_line,
-                                             range_guard=(drive or DriveConfig()).torque_range_guard)
+        self.torque_stage = TorqueLimitStage(self.robot, self.filter.counts,
+                                             torque_speed_line=(drive or DriveConfig()).torque_speed_line)
         self._torque = np.zeros(self.robot.n)
         n = self.robot.n
         self._qadr = np.array([self.model.jnt_qposadr[self._jid(j)] for j in self.robot.joint_names])
@@ -310,15 +308,13 @@ class World:
         self._tau = 0.0
         self._commanded = True
         if cmd.torque is not None:
-            # a torque command passes the torque stage (the motors' torque-speed line, the joint
-            # speeds and ranges: robot/limits.py); the motion filter follows the arm so that a
-            # later motion command starts from where the arm is
+            # a torque command passes the torque stage (the motors' torque: robot/limits.py; the
+            # joint speeds and ranges are the safety monitor's); the motion filter follows the
+            # arm so that a later motion command starts from where the arm is
             s = self.arm_state()
-            d = self.data
-            mujoco.mj_fullM(self.model, d, self._M)
             counts = self.torque_stage.counts = self.filter.counts  # (a new episode's counts after a reset)
             before = counts.periods_clipped
-            self._torque = self.torque_stage.limit(cmd.torque, s.q, s.qd, self._M[self._ix], d.qfrc_bias[self._dadr])
+            self._torque = self.torque_stage.limit(cmd.torque, s.qd)
             self.filter.reset(s.q, s.qd, keep_counts=True)
             return counts.periods_clipped > before
         return self.filter.step(cmd.q, cmd.qd)
