@@ -28,6 +28,9 @@ def test_speed_splits_an_episode_into_its_stages(tmp_path, capsys):
     assert st["skill"] == 0.0  # catch-mono times its own stages: no unsplit "skill" row
     assert ep["cpu_over_sim"] == pytest.approx(ep["cpu_s"] / ep["sim_s"])
     assert d["goals"]["cpu_over_sim"]["goal"] == 0.5 and d["goals"]["compute_per_frame_ms"]["goal"] == 2.0
+    fp = d["median"]["frame_period_ms"]
+    assert set(fp) == {"total", "detection", "estimation", "planning", "control"}
+    assert fp["detection"] > 0 and fp["total"] >= fp["detection"]
 
 
 def test_speed_rejects_a_negative_warmup(capsys):

@@ -21,7 +21,8 @@ machine is doing):
 - other: the rest (the task's watching, the runner, the frame queue).
 
 It also prints the CPU time per episode against its simulated time (the issue 17 goal: <= 0.5),
-the skill's compute per frame (its report's median, for skills that report it; goal <= 2 ms) and
+the skill's compute per frame (its report's median, for skills that report it; goal <= 2 ms;
+for catch-mono also the median of each stage's part of a frame period, over every frame) and
 the load average (on a shared machine CPU times are noisy: use several episodes).
 """
 
@@ -110,6 +111,7 @@ def run(args: argparse.Namespace) -> int:
         run_episode(world, make_skill(args.skill), task, rng=rng, q0=q0)
     load_before = os.getloadavg()
     rows = []
+    frames_ms: list[dict[str, float]] = []  # the skill's frame periods, all episodes (stage_frames_ms)
     for i in range(args.episodes):
         rng = trial_rng(args.seed, i)
         throw = sample_throw(scenario, rng)
@@ -124,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
         res = run_episode(world, skill, task, rng=rng, q0=q0, clock=time.thread_time)
         cpu = time.process_time() - cpu0
         stages = episode_stages(res, world, skill.stage_times_s if timed else None, cpu)
+        frames_ms += getattr(skill, "stage_frames_ms", None) or []
         frames = res.frames_delivered
         rows.append({
             "wall_s": res.wall_s, "cpu_s": cpu, "sim_s": res.sim_s, "cpu_over_sim": cpu / res.sim_s, "frames": frames,
@@ -143,6 +146,9 @@ def run(args: argparse.Namespace) -> int:
     summary = {k: med([r[k] for r in rows]) for k in ("wall_s", "cpu_s", "sim_s", "cpu_over_sim", "frames", "physics_steps_per_s",
                                                        "compute_per_frame_ms_median")}
     summary["stages_cpu_s"] = {k: med([r["stages_cpu_s"][k] for r in rows]) for k in STAGES}
+    # per frame period (pooled over the episodes): the median of each stage's part, and of the total
+    summary["frame_period_ms"] = ({k: med([f[k] for f in frames_ms]) for k in ("total", *SKILL_STAGES, "control")}
+                                  if frames_ms else None)
     shown = [k for k in STAGES if any(r["stages_cpu_s"][k] > 0 for r in rows)]
     frames = summary["frames"] or 0
     cams = ", ".join(f"{c.name} {c.width}x{c.height} @ {c.rate_hz:g} Hz" for c in scenario.cameras) or "none"
@@ -168,6 +174,10 @@ def run(args: argparse.Namespace) -> int:
     s.add_row("physics rate", f"{summary['physics_steps_per_s']:.0f} steps/s of CPU")
     if summary["compute_per_frame_ms_median"] is not None:
         s.add_row(f"{args.skill} compute per frame", f"{summary['compute_per_frame_ms_median']:.2f} ms (goal <= {GOAL_COMPUTE_PER_FRAME_MS:g} ms)")
+    fp = summary["frame_period_ms"]
+    if fp:
+        s.add_row(f"{args.skill} per frame, all {len(frames_ms)} frames",
+                  f"median {fp['total']:.2f} ms; stage medians: " + ", ".join(f"{k} {fp[k]:.2f}" for k in (*SKILL_STAGES, "control")))
     s.add_row("load average (1 min) before / after", f"{load_before[0]:.2f} / {load_after[0]:.2f}")
     s.add_row("OpenGL renderer", f"{gl or 'unknown'} (LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'unset')})")
     console.print(s)

@@ -162,8 +162,10 @@ class MonocularCatcher:
     task_kinds: ClassVar[tuple[str, ...] | None] = ("catch",)  # the task kinds it runs on (skills.check_skill_fits)
     uses_truth: ClassVar[bool] = False
     # when a dict, the CPU time (s, this thread) of the stages "detection", "estimation" and
-    # "planning" is added to it (``vismanip speed``); None: not timed
+    # "planning" is added to it (``vismanip speed``), and ``stage_frames_ms`` gets, per frame
+    # period, the period's compute and its part in each stage (ms); None: not timed
     stage_times_s: dict[str, float] | None = None
+    stage_frames_ms: list[dict[str, float]] | None = None
 
     def __init__(self, config: MonoCatchConfig | None = None, planner: CatchPlannerConfig | None = None, **overrides) -> None:
         self.config = apply_options(self.name, config or MonoCatchConfig(), overrides)
@@ -193,6 +195,7 @@ class MonocularCatcher:
         self.history = StateHistory()
         self.motion = CatchMotion(context.robot, context.tool.T_ee_tool, self.T_base_world[:3, :3], context.control_period_s)
         self.state = _MonoState.at_rest(context.robot.n)
+        self._stage_mark: dict[str, float] | None = None
 
     # ------------------------------------------------------------------ per frame
     def _book(self, stage: str, t0: float) -> float:
@@ -264,6 +267,17 @@ class MonocularCatcher:
         st = self.state
         if st.period_open:
             st.compute_per_frame_ms.append(1e3 * st.period_compute)
+            if self.stage_times_s is not None:
+                now = {k: self.stage_times_s.get(k, 0.0) for k in ("detection", "estimation", "planning")}
+                prev = self._stage_mark or dict.fromkeys(now, 0.0)
+                row = {k: 1e3 * (now[k] - prev[k]) for k in now}
+                row["total"] = 1e3 * st.period_compute
+                row["control"] = max(0.0, row["total"] - row["detection"] - row["estimation"] - row["planning"])
+                if self.stage_frames_ms is None:
+                    self.stage_frames_ms = []
+                self.stage_frames_ms.append(row)
+        if self.stage_times_s is not None:
+            self._stage_mark = {k: self.stage_times_s.get(k, 0.0) for k in ("detection", "estimation", "planning")}
         st.period_open = True
         st.period_compute = 0.0
 
