@@ -12,6 +12,8 @@ from rich.table import Table
 from ..bench.campaign import build_world, run_trial
 from ..bench.scenario import Scenario
 from ..runtime import ReportKey
+from ..sim.camera import intrinsics_of
+from ..viz.catch_video import catch_overlay
 from ..viz.plots import plot_paths
 from ..viz.report import ReportTable, write_html_report
 from ..viz.video import side_by_side_video
@@ -37,12 +39,24 @@ def record_trial(scenario: Scenario, skill: str, index: int, seed: int, out: Pat
     world = build_world(scenario, seed)
     try:
         tr, ep = run_trial(scenario, skill, index, seed, world, record=True, skill_options=skill_options)
+        rec = ep.recording
+        ending = None
+        if rec.tool_m and getattr(world, "renderer", None) is not None and hasattr(world.renderer, "render_look_at"):
+            # the last state seen from above and beside the tool: is the ball in the cup?
+            target = np.asarray(rec.tool_m[-1], float)
+            close = world.renderer.render_look_at(world.data, target + np.array([0.35, -0.35, 0.45]), target,
+                                                  *world.observer_size)
+            ending = (close, f"the end (t = {ep.sim_s:.2f} s), close-up of the tool: {tr.reason}")
     finally:
         world.close()
-    rec = ep.recording
     cam_name = scenario.cameras[0].name if scenario.cameras else None
     frames = rec.camera_frames.get(cam_name, []) if cam_name else []
-    side_by_side_video(out / "episode.mp4", rec.observer, frames, camera_title=f"{cam_name} camera" if cam_name else "")
+    overlay = None
+    if cam_name and tr.skill_report.get(ReportKey.DETECTED) is not None and cam_name in ep.camera_paths:
+        path_t, path_T = ep.camera_paths[cam_name]
+        overlay = catch_overlay(tr.skill_report, intrinsics_of(scenario.cameras[0]), path_t, path_T)
+    side_by_side_video(out / "episode.mp4", rec.observer, frames, camera_title=f"{cam_name} camera" if cam_name else "",
+                       overlay=overlay, ending=ending)
     written = ["episode.mp4"]
     if rec.tool_m and len(rec.ball_m) == len(rec.tool_m):
         plot_paths(

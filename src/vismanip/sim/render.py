@@ -13,6 +13,8 @@ transforms the triangles of an arm behind the camera (64 x 32 slices per capsule
 
 from __future__ import annotations
 
+import math
+
 import os
 
 import mujoco
@@ -91,13 +93,37 @@ class Renderer:
         rgb : (height, width, 3) uint8, top row first.
         depth : (height, width) float32 distance along the optical axis, m (or None).
         """
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = self._camera_id(camera)
+        return self._render_current_camera(data, width, height, depth)
+
+    def render_look_at(self, data: mujoco.MjData, eye_m: np.ndarray, target_m: np.ndarray, width: int, height: int) -> np.ndarray:
+        """RGB (height, width, 3) of a free camera at ``eye_m`` looking at ``target_m`` (world, m),
+        with the model's vertical field of view: a view placed after the fact (a video's close-up
+        of where the episode ended)."""
+        eye, target = np.asarray(eye_m, float), np.asarray(target_m, float)
+        f = target - eye
+        dist = float(np.linalg.norm(f))
+        if not dist > 0:
+            raise ValueError(f"Renderer.render_look_at: eye {eye.tolist()} and target {target.tolist()} coincide")
+        # MuJoCo's free camera sits at lookat - distance * (cos el cos az, cos el sin az, sin el)
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self._cam.lookat[:] = target
+        self._cam.distance = dist
+        self._cam.azimuth = math.degrees(math.atan2(f[1], f[0]))
+        self._cam.elevation = math.degrees(math.asin(f[2] / dist))
+        try:
+            return self._render_current_camera(data, width, height, False)[0]
+        finally:
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+
+    def _render_current_camera(self, data: mujoco.MjData, width: int, height: int, depth: bool):
         if width > self.width or height > self.height:
             raise ValueError(f"Renderer: {width}x{height} exceeds the offscreen buffer {self.width}x{self.height}")
         self._gl.make_current()
         # after mj_step the body poses (xpos, cam_xpos) are still those of the step's start:
         # bring them to the current qpos so the image shows the state at data.time
         mujoco.mj_kinematics(self.model, data)
-        self._cam.fixedcamid = self._camera_id(camera)
         mujoco.mjv_updateScene(
             self.model, data, self._opt, None, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value, self._scene
         )

@@ -33,11 +33,15 @@ def side_by_side_video(
     fps: float = 30.0,
     camera_title: str = "robot camera",
     overlay=None,
+    ending: tuple[np.ndarray, str] | None = None,
+    ending_s: float = 1.5,
 ) -> Path:
     """Write an MP4: each observer image (t, rgb) beside the latest camera frame *delivered*
     by then (what the skill had seen), both labelled with the time.
 
-    ``overlay(frame, rgb) -> rgb`` may draw detections on the camera image.
+    ``overlay(frame, rgb) -> rgb`` may draw detections on the camera image. ``ending`` (an RGB
+    image and its label) is shown for ``ending_s`` at the end, scaled into the video's frame: a
+    close-up of how the episode ended.
     """
     path = Path(path)
     if not observer:
@@ -69,9 +73,25 @@ def side_by_side_video(
             H, W = img_out.shape[:2]
             img_out = img_out[: H - H % 2, : W - W % 2]
             writer.append_data(img_out)
+        if ending is not None:
+            last = _fit(label(ending[0], ending[1]), img_out.shape[:2])
+            for _ in range(max(1, int(round(ending_s * fps)))):
+                writer.append_data(last)
     finally:
         writer.close()
     return path
+
+
+def _fit(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``img`` scaled to fit (H, W) ``shape`` and centred on black (its aspect kept)."""
+    H, W = shape
+    h, w = img.shape[:2]
+    k = min(H / h, W / w)
+    small = cv2.resize(img, (max(1, int(w * k)), max(1, int(h * k))))
+    out = np.zeros((H, W, 3), np.uint8)
+    y0, x0 = (H - small.shape[0]) // 2, (W - small.shape[1]) // 2
+    out[y0:y0 + small.shape[0], x0:x0 + small.shape[1]] = small
+    return out
 
 
 def _latest(frames: Sequence[Frame], t: float, j: int) -> int:
