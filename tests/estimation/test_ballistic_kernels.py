@@ -47,3 +47,32 @@ def test_sensitivity_kernel_matches_the_numpy_loop(numpy_only, need_g):
         b = numpy_only(lambda: propagate_with_sensitivity(p0, v0, 0.05, g, ts, need_g=need_g))
         for name in ("p", "v", "dp", "dv"):
             np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-12, atol=1e-12)
+
+
+def test_levenberg_marquardt_is_least_squares_lm(monkeypatch):
+    """The refinement's direct MINPACK call gives least_squares(method="lm")'s estimates."""
+    from scipy.optimize import least_squares
+
+    from vismanip.estimation import ballistic_fit as bf
+    from vismanip.estimation.observations import RayObservations
+
+    rng = np.random.default_rng(7)
+    m = BallisticModel(drag_k=0.02)
+    t = np.linspace(0.0, 0.5, 25)
+    P, _ = m.propagate(np.array([3.5, 0.2, 1.3]), np.array([-4.0, -0.2, 3.0]), t)
+    c = np.column_stack([np.zeros(len(t)), np.linspace(-0.5, 0.5, len(t)), np.zeros(len(t))])  # a moving camera
+    d = P - c + rng.normal(0, 0.002, P.shape)
+    obs = RayObservations(t_s=t, origins=c, directions=d)
+    cfg = bf.BallisticFitConfig()
+
+    def old(problem, x0, config):
+        return least_squares(problem.fun, x0, jac=problem.jac, method="lm", x_scale="jac",
+                             ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev)
+
+    a = bf.fit_rays(obs, m, cfg)
+    monkeypatch.setattr(bf, "_levenberg_marquardt", old)
+    b = bf.fit_rays(obs, m, cfg)
+    assert a.success and b.success and a.nfev == b.nfev and a.converged == b.converged
+    np.testing.assert_allclose(a.p0, b.p0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.v0, b.v0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(a.covariance, b.covariance, rtol=1e-9, atol=0)

@@ -47,7 +47,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, leastsq
 
 from ..config import check_choice, check_positive
 from ..errors import ConfigError
@@ -548,12 +548,42 @@ def _gauss_newton_covariance(J: np.ndarray) -> tuple[np.ndarray, bool]:
     return np.linalg.inv(In) / np.outer(dsc, dsc), False
 
 
+@dataclass(frozen=True)
+class _LMResult:
+    """What :func:`_solve` reads of a solve (the fields of SciPy's ``OptimizeResult`` it uses)."""
+
+    x: np.ndarray
+    status: int
+    nfev: int
+    message: str
+    active_mask: np.ndarray
+
+
+# MINPACK's info codes as least_squares reports them (scipy.optimize._lsq.least_squares:
+# FROM_MINPACK_TO_COMMON; 6-8, tolerances too small to improve, as "ftol" there never occur)
+_MINPACK_STATUS = {0: -1, 1: 2, 2: 3, 3: 4, 4: 1, 5: 0, 6: 2, 7: 3, 8: 1}
+_STATUS_MESSAGE = {-1: "improper input parameters", 0: "the maximum number of function evaluations is exceeded",
+                   1: "gtol termination condition is satisfied", 2: "ftol termination condition is satisfied",
+                   3: "xtol termination condition is satisfied", 4: "both ftol and xtol termination conditions are satisfied"}
+
+
+def _levenberg_marquardt(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig) -> _LMResult:
+    """MINPACK's ``lmder`` through :func:`scipy.optimize.leastsq`: the same call, with the same
+    settings (factor 100, scaling by the Jacobian's columns, the tolerances, at most
+    ``max_nfev`` evaluations), that ``least_squares(method="lm", x_scale="jac")`` makes, without
+    its per-evaluation wrappers (~0.5 ms of a frame's refinement; issue 17)."""
+    x, _, info, _, ier = leastsq(problem.fun, np.array(x0, dtype=float), Dfun=problem.jac, full_output=True,
+                                 ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, maxfev=config.max_nfev)
+    status = _MINPACK_STATUS.get(int(ier), -1)
+    return _LMResult(x=np.asarray(x, dtype=float), status=status, nfev=int(info["nfev"]), message=_STATUS_MESSAGE[status],
+                     active_mask=np.zeros(len(x0), dtype=int))
+
+
 def _least_squares(problem: _Problem, x0: np.ndarray, config: BallisticFitConfig):
     """SciPy's solve of ``problem`` from ``x0``: Levenberg-Marquardt, or with a fitted k the
     bounded trust-region method (k >= 0; Levenberg-Marquardt takes no bounds)."""
     if not problem.fit_drag:
-        return least_squares(problem.fun, x0, jac=problem.jac, method="lm", x_scale="jac",
-                             ftol=config.ftol, xtol=config.xtol, gtol=config.gtol, max_nfev=config.max_nfev)
+        return _levenberg_marquardt(problem, x0, config)
     lower = np.full(problem.n_params, -np.inf)
     lower[6] = 0.0
     return least_squares(problem.fun, x0, jac=problem.jac, method="trf", bounds=(lower, np.inf), x_scale="jac",
