@@ -26,10 +26,10 @@ def test_the_command_prints_and_writes_every_episode(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "violations reaching the arm" in text and "safety stops" in text
     d = json.loads(out.read_text())
-    assert d["summary"]["episodes"] == 4 and len(d["episodes"]) == 4 and d["kinds"] == list(COMMAND_KINDS)
-    assert sorted(e["index"] for e in d["episodes"]) == [0, 1, 2, 3]
-    for e in d["episodes"]:
-        if e["stop"] is not None:  # a stop is explained: which check, when, what
+    assert d["summary"]["episodes"] == 4 and d["kinds"] == list(COMMAND_KINDS)
+    assert len(d["episodes_stopped_or_failed"]) == d["summary"]["safety_stops_total"] + len(d["summary"]["exceptions"])
+    for e in d["episodes_stopped_or_failed"]:
+        if e["stop"] is not None:  # a stop is explained: which check, when, what, under which command
             assert e["stop"]["check"] and e["stop"]["detail"] and e["stopped_under"] in COMMAND_KINDS
 
 

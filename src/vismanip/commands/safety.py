@@ -38,7 +38,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kinds", default="velocity,position,trajectory,torque,empty", metavar="K,K",
                         help="the command kinds drawn (comma-separated; default every kind: "
                              "velocity,position,trajectory,torque,empty)")
-    parser.add_argument("--json", default=None, metavar="PATH", help="write the summary and every episode as JSON to PATH")
+    parser.add_argument("--json", default=None, metavar="PATH",
+                        help="write the summary and every stopped or failed episode as JSON to PATH")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
     finish_help(parser, __doc__)
 
@@ -69,8 +70,14 @@ def run(args: argparse.Namespace) -> int:
     summary = summarise(episodes)
     console.print(_table(summary, args))
     if args.json:
+        # every episode that ended otherwise than by its time (a stop, an exception) in full; the rest
+        # are in the summary (a 10,000-episode file stays small)
+        notable = [e for e in episodes if e["stop"] is not None or e["exception"]]
         path = write_json(args.json, {**provenance(), "seed": args.seed, "duration_s": args.duration_s, "kinds": list(job.kinds),
-                                      "torque_speed_line": args.torque_speed_line, "summary": summary, "episodes": episodes})
+                                      "torque_speed_line": args.torque_speed_line, "summary": summary,
+                                      "episodes_stopped_or_failed": [{k: e[k] for k in ("index", "scenario", "robot", "stop",
+                                                                                         "stopped_under", "exception") if k in e}
+                                                                     for e in notable]})
         console.print(f"results written to {path}", soft_wrap=True)
     return 0
 
