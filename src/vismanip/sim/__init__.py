@@ -9,8 +9,9 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 # Mesa's llvmpipe (EGL without a GPU) rasterises in the rendering thread itself: one lab, one
-# core, whose CPU time is the rendering thread's (llvmpipe's default, a rasteriser thread per
-# core, used about as much CPU in all, docs/results/issue17_speed_before_after.json, and a
-# campaign already runs one lab per core); set LP_NUM_THREADS to change it
+# core, whose render CPU is the rendering thread's (llvmpipe's default, a rasteriser thread per
+# core, made no clear difference to the CPU time on a shared 2-core machine,
+# docs/results/issue17_speed_before_after.json, and with one lab per core in a campaign its
+# threads would only oversubscribe the cores); set LP_NUM_THREADS to change it
 os.environ.setdefault("LP_NUM_THREADS", "0")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"] if os.environ["MUJOCO_GL"] != "glfw" else "")
