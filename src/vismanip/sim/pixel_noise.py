@@ -80,11 +80,12 @@ def _tables(sigma: float, n: int):
         c1 = np.floor(p * 256).astype(np.int64)
         t1[r, : c1.sum()] = np.repeat(ks, c1)
         rest = p - c1 / 256  # what the first stage leaves: the second stage's distribution
-        q = rest / rest.sum()
+        q = rest / rest.sum() if rest.sum() > 0 else p
         c2 = np.floor(q * _SIZE).astype(np.int64)
         t2[r, : c2.sum()] = np.repeat(ks, c2)
         rest2 = q - c2 / _SIZE
-        escapes.append((ks, rest2 / rest2.sum()))
+        # (no escape entries at all if the table took the whole mass: the pmf is then unused)
+        escapes.append((ks, rest2 / rest2.sum() if rest2.sum() > 0 else q))
         second.append((ks, q))
     t1.setflags(write=False)
     t2.setflags(write=False)
