@@ -19,7 +19,7 @@ def test_the_readme_holds_the_table_its_results_files_give(tool):
     assert table.count("\n") >= 3, f"{tool} printed no rows: are its results files missing?"
     block = readme_tables.readme_block((ROOT / "README.md").read_text(), tool)
     assert block is not None, f"README.md lacks the markers of {tool}'s table"
-    assert block == table, f"README.md's table differs from `python {tool} --table`: run python tools/readme_tables.py --write"
+    assert block == table, f"README.md's table differs from `python {tool}`: run python tools/readme_tables.py --write"
 
 
 def test_the_check_sees_a_changed_number(tmp_path):

@@ -5,9 +5,9 @@ Usage::
     python tools/readme_tables.py            # check: exit 1 naming each table that differs from its files
     python tools/readme_tables.py --write    # regenerate every table in README.md from docs/results/
 
-Each table is printed by its generator (``python tools/X.py --table``: the generator reads the
-committed results files under docs/results/, each of which records its command, seed and commit)
-and sits in the README between the markers::
+Each table is printed by its generator (``python tools/X.py --table`` or another of its
+printing options: the generator reads the committed results files under docs/results/, each of
+which records its command, seed and commit) and sits in the README between the markers::
 
     <!-- generated: python tools/X.py --table -->
     ...
@@ -19,37 +19,38 @@ and sits in the README between the markers::
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import io
 import pathlib
 import re
 import sys
-from contextlib import redirect_stdout
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-GENERATORS = ["tools/issue19_table.py", "tools/calibration_table.py", "tools/drop_campaign.py", "tools/deformable_compare.py",
-              "tools/deformable_speed.py", "tools/executor_overhead.py", "tools/aerial_campaigns.py"]
+# each generator as run: a tool and its arguments (the README's marker names this command)
+GENERATORS = ["tools/issue19_table.py --table", "tools/calibration_table.py --table", "tools/drop_campaign.py --table",
+              "tools/deformable_compare.py --table", "tools/deformable_speed.py --table", "tools/executor_overhead.py --table",
+              "tools/aerial_campaigns.py --table", "tools/deformable_campaigns.py", "tools/deformable_compare.py --occlusion-table",
+              "tools/deformable_compare.py --occlusion-sweep-table", "tools/deformable_compare.py --mesh-table",
+              "tools/deformable_force.py --table"]
 END = "<!-- end generated -->"
 
 
 def start_marker(tool: str) -> str:
-    return f"<!-- generated: python {tool} --table -->"
+    return f"<!-- generated: python {tool} -->"
 
 
 def generated_table(tool: str) -> str:
-    """What ``python TOOL --table`` prints (its ``table()``, else its ``main()``), stripped."""
-    spec = importlib.util.spec_from_file_location(pathlib.Path(tool).stem, ROOT / tool)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    buf = io.StringIO()
-    with redirect_stdout(buf):
-        (getattr(mod, "table", None) or mod.main)()
-    return buf.getvalue().strip()
+    """What ``python TOOL ARGS`` prints (run from the repository root), stripped."""
+    import subprocess
+
+    out = subprocess.run([sys.executable, *tool.split()], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    if out.returncode != 0:
+        raise RuntimeError(f"python {tool} failed: {out.stderr.strip()[-500:]}")
+    return out.stdout.strip()
 
 
 def _block(tool: str) -> re.Pattern:
-    return re.compile(re.escape(start_marker(tool)) + r"\n(.*?)\n" + re.escape(END), re.S)
+    # the block's lines, never reaching into the next block (an empty block is "START\nEND")
+    return re.compile(re.escape(start_marker(tool)) + r"\n((?:(?!<!-- generated:).)*?)\n?" + re.escape(END), re.S)
 
 
 def readme_block(text: str, tool: str) -> str | None:
@@ -91,7 +92,7 @@ def main() -> int:
         return 0
     bad = check(text)
     for tool in bad:
-        print(f"README.md's table differs from `python {tool} --table` (regenerate: python tools/readme_tables.py --write)")
+        print(f"README.md's table differs from `python {tool}` (regenerate: python tools/readme_tables.py --write)")
     if not bad:
         print(f"README.md: all {len(GENERATORS)} generated tables agree with their results files")
     return 1 if bad else 0
