@@ -37,7 +37,47 @@ def _speed(src: Path, args, out: Path, env_extra: dict[str, str]) -> dict:
             "table": r.stdout, "result": json.loads(out.read_text())}
 
 
+STAGES = ("physics", "render", "noise", "detection", "estimation", "planning", "control", "command", "other")
+
+
+def table(path: Path = ROOT / "docs/results/issue17_speed_before_after.json") -> None:
+    """The README's table from a committed results file: one row per run, CPU per episode over
+    its simulated time, catch-mono's compute per frame and, after, the stages."""
+    d = json.loads(Path(path).read_text())
+    print("| run | CPU per episode | CPU / simulated time (goal 0.5) | compute per frame, median (goal 2 ms) | "
+          + " | ".join(STAGES) + " | load average (1 min, before -> after) |")
+    print("|---|---|---|---|" + "---|" * len(STAGES) + "---|")
+    for name, run in d["runs"].items():
+        med = run["result"]["median"]
+        stages = med.get("stages_cpu_s") or {}
+        cpf = med.get("compute_per_frame_ms_median")
+        label = f"{name} ({d['before_commit'][:7]})" if name == "before" else f"{name} ({d['commit'][:7]})"
+        print(f"| {label} | {med['cpu_s']:.2f} s | {med['cpu_s'] / med['sim_s']:.2f} | "
+              + ("-" if cpf is None else f"{cpf:.1f} ms") + " | "
+              + " | ".join(f"{stages[k]:.2f} s" if k in stages else "-" for k in STAGES)
+              + f" | {run['load_average_before'][0]:.1f} -> {run['load_average_after'][0]:.1f} |")
+    print()
+    print(f"`{d['command']}` ({d['episodes']} episodes of {d['skill']} on `standard`, seed {d['seed']}; "
+          "CPU of the process running them, medians; the 2-core machine was shared)")
+    print()
+    print("| the same 30 throws (seed 0), before and after | caught | median catch error | compute per frame, median of "
+          "the trials' medians | detector noise (measured) | campaign wall time | file |")
+    print("|---|---|---|---|---|---|---|")
+    for when in ("before", "after"):
+        f = ROOT / f"docs/results/issue17_speed_campaign30_{when}.json"
+        c = json.loads(f.read_text())
+        cpf = [t["skill_report"].get("compute_per_frame_ms_median") for t in c["per_trial"]]
+        cpf = sorted(x for x in cpf if x is not None)
+        med = cpf[len(cpf) // 2] if len(cpf) % 2 else 0.5 * (cpf[len(cpf) // 2 - 1] + cpf[len(cpf) // 2])
+        sigma = (c.get("prediction") or {}).get("detector_sigma_px_median")
+        print(f"| {when} ({str(c.get('commit', '?'))[:7]}) | {c['successes']}/{c['trials']} | {1e3 * c['error_m_median']:.1f} mm | "
+              f"{med:.1f} ms | " + ("-" if sigma is None else f"{sigma:.4f} px") + f" | {c['wall_s']:.0f} s | `{f.name}` |")
+
+
 def main() -> int:
+    if "--table" in sys.argv[1:]:
+        table()
+        return 0
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--before", required=True, help="commit of the 'before' run")
     p.add_argument("--episodes", type=int, default=5)
