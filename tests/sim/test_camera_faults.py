@@ -1,5 +1,6 @@
 """Fault knobs of a camera (issue 16): bursts of lost frames, latency jitter, duplicated frames, a
-camera that stops; and skills that meet them end their episodes with a reason, never an exception."""
+camera that stops, occluders passing, spurious blobs; and skills that meet them end their episodes
+with a reason, never an exception."""
 
 import dataclasses
 
@@ -76,7 +77,42 @@ def test_skills_meet_each_fault_with_a_reasoned_outcome(scenario, skill, knobs):
     assert isinstance(tr.reason, str) and tr.reason  # an outcome with its reason; no exception
 
 
+def test_occluders_sweep_across_the_image_dark_and_near():
+    frames, cam = _frames(_with_faults("kinect-intercept", occluder_rate_hz=4.0, occluder_duration_s=0.2, noise_sigma=0.0), 1.5)
+    clean, _ = _frames(_with_faults("kinect-intercept", noise_sigma=0.0), 1.5)
+    dark = [float(np.mean(np.all(f.rgb == (38, 34, 30), axis=2))) for f in frames]
+    assert max(dark) > 0.05 and min(dark) == 0.0  # some frames are partly covered, others not at all
+    covered = [f for f, d in zip(frames, dark, strict=True) if d > 0.01]
+    centres = [np.mean(np.nonzero(np.all(f.rgb == (38, 34, 30), axis=2))[1]) for f in covered[:3]]
+    assert len(set(np.round(centres))) > 1  # it moves across the image
+    f = covered[0]
+    mask = np.all(f.rgb == (38, 34, 30), axis=2)
+    assert np.allclose(f.depth_m[mask], 0.3)  # near, in the depth image too
+    assert np.array_equal(clean[0].rgb, frames[0].rgb) or dark[0] > 0  # nothing else changed
+
+
+def test_spurious_blobs_have_the_target_colour():
+    frames, _ = _frames(_with_faults("standard", spurious_probability=0.5, noise_sigma=0.0))
+    hit = [float(np.mean(np.all(f.rgb == (205, 225, 60), axis=2))) > 0 for f in frames]
+    assert 0.2 < np.mean(hit) < 0.8
+
+
+@pytest.mark.parametrize("scenario, skill, knobs", [
+    ("standard", "catch-mono", {"occluder_rate_hz": 3.0}),
+    ("kinect-intercept", "intercept-blur", {"occluder_rate_hz": 3.0}),
+    ("standard", "catch-mono", {"spurious_probability": 0.3}),
+    ("stereo-standard", "catch-stereo", {"spurious_probability": 0.3}),
+])
+def test_skills_meet_occluders_and_spurious_blobs_with_a_reasoned_outcome(scenario, skill, knobs):
+    tr, _ = run_trial(_with_faults(scenario, **knobs), skill, index=1, seed=7)
+    assert isinstance(tr.reason, str) and tr.reason
+
+
 def test_fault_knobs_are_validated():
+    with pytest.raises(ConfigError, match=r"cameras\[hand\]\.spurious_rgb"):
+        CameraConfig(name="hand", spurious_rgb=(300, 0, 0))
+    with pytest.raises(ConfigError, match=r"cameras\[hand\]\.occluder_rate_hz"):
+        CameraConfig(name="hand", occluder_rate_hz=-1.0)
     with pytest.raises(ConfigError, match=r"cameras\[hand\]\.drop_burst_frames"):
         CameraConfig(name="hand", drop_burst_frames=0.5)
     with pytest.raises(ConfigError, match=r"cameras\[hand\]\.stop_after_s"):

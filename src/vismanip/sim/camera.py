@@ -145,6 +145,8 @@ class SimCamera:
         seed = seq.spawn(1)[0] if isinstance(seq, np.random.SeedSequence) else np.random.SeedSequence(int(rng.integers(2**63)))
         self.noise_rng = np.random.Generator(np.random.SFC64(seed))
         self.burst_left = 0  # frames still to lose in the current burst (fault knob)
+        self._occluders: list[tuple[float, float, int]] = []  # (start time, height in [0, 1], direction)
+        self._next_occluder_s = self._draw_occluder_gap() if self.cfg.occluder_rate_hz > 0 else np.inf
         self.k = 0
         self.pending: list[_Pending] = []
         self.frames_rendered = 0
@@ -222,6 +224,41 @@ class SimCamera:
             out.append(dataclasses.replace(frame, t_arrival_s=frame.t_arrival_s + 1.0 / c.rate_hz))
         return out
 
+    def _draw_occluder_gap(self) -> float:
+        return float(self.rng.exponential(1.0 / self.cfg.occluder_rate_hz))
+
+    def _image_faults(self, t: float, rgb: np.ndarray, depth: np.ndarray | None) -> None:
+        """The image fault knobs, in place: occluders passing and spurious blobs (config doc)."""
+        c = self.cfg
+        h, w = rgb.shape[:2]
+        if c.occluder_rate_hz > 0:
+            while self._next_occluder_s <= t:  # the occluders that have started by now
+                self._occluders.append((self._next_occluder_s, float(self.rng.uniform(0.15, 0.85)),
+                                        int(self.rng.choice((-1, 1)))))
+                self._next_occluder_s += self._draw_occluder_gap()
+            self._occluders = [o for o in self._occluders if t < o[0] + c.occluder_duration_s]
+            r = 0.25 * h
+            for t0, y_frac, direction in self._occluders:
+                s = (t - t0) / c.occluder_duration_s  # 0 -> 1 across the image, entering and leaving
+                x = -r + s * (w + 2 * r)
+                x = x if direction > 0 else w - x
+                self._disc(rgb, depth, x, y_frac * h, r, (38, 34, 30), 0.3)
+        if c.spurious_probability > 0 and self.rng.random() < c.spurious_probability:
+            self._disc(rgb, depth, self.rng.uniform(0, w), self.rng.uniform(0, h), self.rng.uniform(5, 25), c.spurious_rgb,
+                       float(self.rng.uniform(0.5, 3.0)))
+
+    @staticmethod
+    def _disc(rgb: np.ndarray, depth: np.ndarray | None, x: float, y: float, r: float, colour, z: float) -> None:
+        h, w = rgb.shape[:2]
+        y0, y1, x0, x1 = max(0, int(y - r)), min(h, int(y + r) + 1), max(0, int(x - r)), min(w, int(x + r) + 1)
+        if y0 >= y1 or x0 >= x1:
+            return
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        inside = (xx - x) ** 2 + (yy - y) ** 2 <= r * r
+        rgb[y0:y1, x0:x1][inside] = colour
+        if depth is not None:
+            depth[y0:y1, x0:x1][inside] = z
+
     def _render(self, data, renderer, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """The image (and depth) of this camera at the state in ``data`` (a panorama overrides it)."""
         return renderer.render(data, self.cfg.name, self.cfg.width, self.cfg.height, depth=depth)
@@ -247,6 +284,8 @@ class SimCamera:
             lo, hi = c.depth_range_m
             z[(z < lo) | (z > hi)] = np.nan
             depth = z.astype(np.float32)
+        if c.occluder_rate_hz > 0 or c.spurious_probability > 0:
+            self._image_faults(p.t_capture, rgb, depth)
         self.frames_rendered += 1
         self.stage_s["noise"] += time.thread_time() - t0
         if p.T_world_cam is not None:

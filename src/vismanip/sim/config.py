@@ -184,6 +184,15 @@ class CameraConfig:
         frame period later (a stale repeat from a driver's ring buffer).
     stop_after_s : (fault) the camera delivers nothing captured after this time, s (a camera
         that dies; None: never).
+    occluder_rate_hz : (fault) mean rate of occluders passing in front of the camera, Hz (a
+        Poisson process): each is a dark disc of a quarter of the image height in radius that
+        sweeps across the image in ``occluder_duration_s`` at a random height, 0.3 m deep in the
+        depth image (a hand or a person walking past).
+    occluder_duration_s : (fault) how long an occluder takes to cross the image, s.
+    spurious_probability : (fault) probability that a frame holds a spurious blob: a disc of
+        ``spurious_rgb`` (radius 5-25 px, anywhere in the image, at a random depth) that a colour
+        detector may take for its target (a reflection, a second ball).
+    spurious_rgb : (fault) the spurious blob's colour (default a tennis ball's yellow-green).
     depth : render a depth image too (metres along the optical axis).
     depth_range_m : valid depth (min, max), m; NaN outside.
     depth_noise_coeff : depth noise sigma = coeff * z^2 (Kinect: about 1.6e-3 1/m).
@@ -216,6 +225,10 @@ class CameraConfig:
     latency_jitter_s: float = 0.0
     duplicate_probability: float = 0.0
     stop_after_s: float | None = None
+    occluder_rate_hz: float = 0.0
+    occluder_duration_s: float = 0.15
+    spurious_probability: float = 0.0
+    spurious_rgb: tuple[int, int, int] = (205, 225, 60)
     depth: bool = False
     depth_range_m: tuple[float, float] = (0.05, 20.0)
     depth_noise_coeff: float = 0.0
@@ -253,6 +266,11 @@ class CameraConfig:
         check_range(f"{w}.drop_probability", self.drop_probability, 0.0, 1.0)
         check_range(f"{w}.drop_burst_frames", self.drop_burst_frames, 1.0, 1000.0)
         check_range(f"{w}.latency_jitter_s", self.latency_jitter_s, 0.0, 1.0)
+        check_range(f"{w}.occluder_rate_hz", self.occluder_rate_hz, 0.0, 100.0)
+        check_range(f"{w}.occluder_duration_s", self.occluder_duration_s, 0.01, 5.0)
+        check_range(f"{w}.spurious_probability", self.spurious_probability, 0.0, 1.0)
+        if len(self.spurious_rgb) != 3 or not all(isinstance(v, int) and 0 <= v <= 255 for v in self.spurious_rgb):
+            raise ConfigError(f"{w}.spurious_rgb: expected three integers in [0, 255], got {self.spurious_rgb!r}")
         check_range(f"{w}.duplicate_probability", self.duplicate_probability, 0.0, 1.0)
         if self.stop_after_s is not None:
             check_nonnegative(f"{w}.stop_after_s", self.stop_after_s)
