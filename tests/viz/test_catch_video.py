@@ -11,7 +11,7 @@ import pytest
 
 from vismanip.camera.pinhole import PinholeCamera
 from vismanip.runtime import ReportKey
-from vismanip.viz.catch_video import CATCH_POINT_RGB, DETECTION_RGB, catch_overlay
+from vismanip.viz.catch_video import CATCH_POINT_RGB, DETECTION_RGB, WINDOW_RGB, catch_overlay
 from vismanip.viz.video import side_by_side_video
 
 CAM = PinholeCamera(fx=500.0, fy=500.0, cx=320.0, cy=240.0, width=640, height=480)
@@ -22,16 +22,19 @@ def _count(img, rgb):
 
 
 def test_the_overlay_draws_the_detection_and_the_catch_point_of_each_frame():
-    report = {ReportKey.DETECTED: [(0.10, 100.0, 120.0, 9.0)],
+    report = {"search_windows": [(0.05, 0, 0, 640, 480), (0.10, 60, 80, 140, 160)],
+              ReportKey.DETECTED: [(0.10, 100.0, 120.0, 9.0)],
               ReportKey.PREDICTIONS: [{"t_last_frame_s": 0.10, "p_catch_world": [0.2, 0.0, 2.0], "t_catch_s": 0.9},
                                       {"t_last_frame_s": 0.05, "plan": False}]}
     overlay = catch_overlay(report, CAM, np.array([0.0, 0.1]), np.stack([np.eye(4)] * 2))
     blank = np.zeros((480, 640, 3), np.uint8)
     before = overlay(SimpleNamespace(t_capture_s=0.05), blank)
     assert _count(before, DETECTION_RGB) == 0 and _count(before, CATCH_POINT_RGB) == 0  # nothing known yet
+    assert _count(before, WINDOW_RGB) == 0  # a whole-image search draws no box
     at = overlay(SimpleNamespace(t_capture_s=0.10), blank)
     ring = at[120 - 12:120 + 12, 100 - 12:100 + 12]
     assert _count(ring, DETECTION_RGB) > 20  # the ring at the detection
+    assert _count(at[80:81, 60:140], WINDOW_RGB) > 50  # the window's top edge
     u, v = 320 + 500 * 0.2 / 2.0, 240  # the catch point (0.2, 0, 2) m in the camera frame
     assert _count(at[int(v) - 10:int(v) + 10, int(u) - 10:int(u) + 10], CATCH_POINT_RGB) > 10
     later = overlay(SimpleNamespace(t_capture_s=0.2), blank)

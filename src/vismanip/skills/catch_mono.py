@@ -141,6 +141,8 @@ class _MonoState:
     servo_errors: list[tuple[float, float]] = field(default_factory=list)  # (t, |e_s|) of the tracking law
     predictions: list[dict[str, Any]] = field(default_factory=list)
     detected: list[tuple[float, float, float, float]] = field(default_factory=list)  # (t_capture, u, v, radius_px)
+    # the dynamic window searched in each frame: (t_capture, u0, v0, u1, v1), pixel indices, end exclusive
+    windows: list[tuple[float, int, int, int, int]] = field(default_factory=list)
     detections: int = 0
     misses: int = 0
     frame_times_ms: list[float] = field(default_factory=list)
@@ -214,6 +216,8 @@ class MonocularCatcher:
         tb = time.thread_time() if self.stage_times_s is not None else 0.0
         det = self.detector.detect(f.rgb, f.t_capture_s)
         tb = self._book("detection", tb)
+        if det.window is not None:
+            st.windows.append((f.t_capture_s, *(int(x) for x in det.window)))
         if not det.found:
             st.misses += 1
             st.frame_times_ms.append(1e3 * (time.perf_counter() - t0))
@@ -423,6 +427,7 @@ class MonocularCatcher:
             "compute_per_frame_ms_p90": float(np.percentile(cpf, 90)) if cpf else None,
             ReportKey.PREDICTIONS: st.predictions,
             ReportKey.DETECTED: st.detected,
+            "search_windows": st.windows,
             "tracking_until_s": st.tracking_until_s,
             ReportKey.SERVO_ERROR_NORM: st.servo_errors[::5],
             ReportKey.USE_RADIUS: self.config.use_radius,

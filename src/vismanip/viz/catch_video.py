@@ -1,5 +1,6 @@
-"""What the catching video draws on the hand camera's frames: the ball the skill detected and the
-catch point it predicted (from the skill's report: ``ReportKey.DETECTED``, ``ReportKey.PREDICTIONS``)."""
+"""What the catching video draws on the hand camera's frames: the detector's dynamic window, the
+ball the skill detected and the catch point it predicted (from the skill's report:
+``search_windows``, ``ReportKey.DETECTED``, ``ReportKey.PREDICTIONS``)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ __all__ = ["catch_overlay"]
 
 DETECTION_RGB = (60, 255, 60)
 CATCH_POINT_RGB = (255, 60, 255)
+WINDOW_RGB = (255, 200, 0)
 
 
 def catch_overlay(report: dict[str, Any], camera, path_t: np.ndarray, path_T: np.ndarray) -> Callable:
@@ -29,9 +31,11 @@ def catch_overlay(report: dict[str, Any], camera, path_t: np.ndarray, path_T: np
     path_t, path_T : the camera's capture times (N,) and poses ``T_world_cam`` (N, 4, 4), to draw
         the predicted point where it lies in each frame.
 
-    A frame shows its detection (a ring of the detected radius), and the catch point predicted from
-    the frames up to it (a cross) with the time the skill predicted for the catch.
+    A frame shows the window the detector searched (a box; the whole image when it searched it
+    all), its detection (a ring of the detected radius), and the catch point predicted from the
+    frames up to it (a cross) with the time the skill predicted for the catch.
     """
+    windows = {round(float(w[0]), 6): tuple(int(x) for x in w[1:5]) for w in report.get("search_windows") or []}
     detected = {round(float(d[0]), 6): (float(d[1]), float(d[2]), float(d[3])) for d in report.get(ReportKey.DETECTED) or []}
     preds = sorted((p for p in report.get(ReportKey.PREDICTIONS) or [] if p.get("p_catch_world") is not None
                     and p.get("t_last_frame_s") is not None), key=lambda p: p["t_last_frame_s"])
@@ -40,6 +44,10 @@ def catch_overlay(report: dict[str, Any], camera, path_t: np.ndarray, path_T: np
 
     def overlay(frame, rgb: np.ndarray) -> np.ndarray:
         img = np.ascontiguousarray(rgb.copy())
+        win = windows.get(round(float(frame.t_capture_s), 6))
+        if win is not None and (win[2] - win[0], win[3] - win[1]) != (img.shape[1], img.shape[0]):
+            cv2.rectangle(img, (win[0], win[1]), (win[2] - 1, win[3] - 1), WINDOW_RGB, 1)
+            cv2.putText(img, "window", (win[0] + 2, max(12, win[1] - 4)), cv2.FONT_HERSHEY_SIMPLEX, 0.4, WINDOW_RGB, 1, cv2.LINE_AA)
         d = detected.get(round(float(frame.t_capture_s), 6))
         if d is not None:
             u, v, r = d
