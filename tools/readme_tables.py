@@ -31,7 +31,7 @@ GENERATORS = ["tools/issue19_table.py --table", "tools/calibration_table.py --ta
               "tools/aerial_campaigns.py --table", "tools/deformable_campaigns.py", "tools/deformable_compare.py --occlusion-table",
               "tools/deformable_compare.py --occlusion-sweep-table", "tools/deformable_compare.py --mesh-table",
               "tools/deformable_force.py --table", "tools/speed_before_after.py --table",
-              "tools/issue18_remeasure_table.py"]
+              "tools/issue18_remeasure_table.py", "tools/safety_table.py"]
 END = "<!-- end generated -->"
 
 
