@@ -26,6 +26,7 @@ __all__ = [
     "check_positive",
     "check_range",
     "check_vector",
+    "compiled_kernels",
     "data_dir",
     "from_dict",
     "load_toml",
@@ -41,6 +42,20 @@ def cache_dir(kind: str) -> Path:
 
     root = os.environ.get("VISMANIP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "vismanip")
     return Path(root) / kind
+
+
+def compiled_kernels(module: str, enabled: bool = True):
+    """The compiled (Numba) kernel module ``module``, e.g. ``"vismanip.vision._ball_kernels"``;
+    None when ``enabled`` is False or the module cannot be imported (a stripped install without
+    Numba): the caller then runs its numpy reference code."""
+    if not enabled:
+        return None
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:  # pragma: no cover - Numba is a dependency; kept for a stripped install
+        return None
 
 
 def data_dir(*parts: str) -> Path:

@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import compiled_kernels
+
 __all__ = ["drag_constant", "BallisticModel", "STANDARD_GRAVITY"]
 
 STANDARD_GRAVITY = np.array([0.0, 0.0, -9.81])
@@ -51,13 +53,7 @@ def drag_constant(radius_m: float, mass_kg: float, drag_coefficient: float, air_
 
 def _kernels():
     """The Numba kernels (None where Numba is missing, or switched off: the numpy code runs)."""
-    if not USE_KERNELS:
-        return None
-    try:
-        from . import _ballistic_kernels
-    except ImportError:  # pragma: no cover - Numba is a dependency; kept for a stripped install
-        return None
-    return _ballistic_kernels
+    return compiled_kernels(f"{__package__}._ballistic_kernels", USE_KERNELS)
 
 
 USE_KERNELS = True  # False: the numpy reference loops (the kernels' tests compare the two)

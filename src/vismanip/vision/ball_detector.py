@@ -31,7 +31,7 @@ import cv2
 import numpy as np
 
 from ..camera.pinhole import PinholeCamera
-from ..config import check_nonnegative, check_positive, check_range
+from ..config import check_nonnegative, check_positive, check_range, compiled_kernels
 from ..errors import ConfigError
 
 __all__ = [
@@ -341,13 +341,7 @@ _NO_RGB = np.zeros((1, 1, 3), np.uint8)
 
 def _kernels():
     """The Numba kernels of the outline and the cone fit (None where switched off or missing)."""
-    if not USE_KERNELS:
-        return None
-    try:
-        from . import _ball_kernels
-    except ImportError:  # pragma: no cover - Numba is a dependency; kept for a stripped install
-        return None
-    return _ball_kernels
+    return compiled_kernels(f"{__package__}._ball_kernels", USE_KERNELS)
 
 
 def _solve3(A: np.ndarray, bvec: np.ndarray) -> np.ndarray | None:
