@@ -17,7 +17,7 @@ from ..viz.catch_video import catch_overlay
 from ..viz.plots import plot_paths
 from ..viz.report import ReportTable, write_html_report
 from ..viz.video import side_by_side_video
-from ._common import make_output_folder, provenance
+from ._common import provenance
 
 __all__ = ["record_trial", "table_from_rich", "per_trial_table", "campaign_report"]
 
@@ -125,7 +125,7 @@ def campaign_report(folder: str | Path, title: str, data: dict[str, Any], tables
                     media_folder: Path | None = None, media: Sequence[str] = (), files: Sequence[tuple[Path, str]] = ()) -> Path:
     """``folder/index.html`` of one campaign: its tables, the media ``media`` (file names in
     ``media_folder``: MP4s as videos, PNGs as plots) and links to ``files``."""
-    out = make_output_folder(folder, "--report")
+    out = Path(folder)  # made by the command before its campaign ran (and by write_html_report)
     videos = [(media_folder / m, CAPTIONS.get(m, m)) for m in media if m.endswith(".mp4")]
     images = [(media_folder / m, CAPTIONS.get(m, m)) for m in media if m.endswith(".png")]
     prov = provenance()

@@ -127,7 +127,6 @@ class SafetyMonitor:
                        and int(m.geom_bodyid[g]) not in arm_bodies and m.body_dofnum[m.geom_bodyid[g]] == 0
                        and self._is_static(int(m.geom_bodyid[g]))]
         self._pairs: list[tuple[int, int]] = []
-        self._floor_z: dict[int, float] = {}
         self._capsule_geoms = np.array([g for _, g in self._capsules], dtype=int)
         self._floor_limit = np.full(len(self._capsules), self.config.floor_z_m - self.config.penetration_m)
         # the limits as arrays once (RobotSpec builds them on every access): the checks run every step
@@ -173,8 +172,7 @@ class SafetyMonitor:
         base) is only a floor collision when it goes lower still."""
         mujoco.mj_kinematics(self.model, data)
         c = self.config
-        self._floor_z = {g: min(c.floor_z_m, self._capsule_lowest_z(data, g)) for _, g in self._capsules}
-        self._floor_limit = np.array([self._floor_z[g] - c.penetration_m for _, g in self._capsules])
+        self._floor_limit = np.minimum(c.floor_z_m, self._lowest_z(data, self._capsule_geoms)) - c.penetration_m
         self._pairs = []
         for (i, gi), (j, gj) in itertools.combinations(self._capsules, 2):
             if j - i < 2:
@@ -217,7 +215,7 @@ class SafetyMonitor:
                                                f"{list(c.workspace_min_m)}-{list(c.workspace_max_m)}")
         if self._capsules:
             g = self._capsule_geoms
-            z = data.geom_xpos[g, 2] - np.abs(data.geom_xmat[g, 8]) * self.model.geom_size[g, 1] - self.model.geom_size[g, 0]
+            z = self._lowest_z(data, g)
             below = z < self._floor_limit
             if below.any():
                 k = int(np.flatnonzero(below)[0])
@@ -240,10 +238,10 @@ class SafetyMonitor:
             j = int(np.flatnonzero(bad)[0])
             self._latch(check, t_s, f"joint {j + 1} ({self.robot.joints[j].name}) at {float(values[j]):.4g} {unit}")
 
-    def _capsule_lowest_z(self, data: mujoco.MjData, g: int) -> float:
-        half = self.model.geom_size[g, 1]
-        axis_z = data.geom_xmat[g].reshape(3, 3)[2, 2]
-        return float(data.geom_xpos[g, 2] - abs(axis_z) * half - self.model.geom_size[g, 0])
+    def _lowest_z(self, data: mujoco.MjData, g: np.ndarray) -> np.ndarray:
+        """Lowest point (world z, m) of each capsule geom ``g``: its centre less the half-length
+        along its axis' vertical component, less its radius."""
+        return data.geom_xpos[g, 2] - np.abs(data.geom_xmat[g, 8]) * self.model.geom_size[g, 1] - self.model.geom_size[g, 0]
 
     def _name(self, g: int) -> str:
         return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom {g}"
